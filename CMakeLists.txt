@@ -1,0 +1,52 @@
+# Top-level build: one static library per module, dependencies pointing one way
+#   core <- formats <- data-synth / capture / calibrate <- reconstruct <- retarget <- apps
+cmake_minimum_required(VERSION 3.22)
+project(mocap VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(MOCAP_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(MOCAP_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(MOCAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(MOCAP_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(Dependencies)
+include(MocapModule)
+
+if(MOCAP_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(MOCAP_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+add_subdirectory(core)
+add_subdirectory(formats)
+add_subdirectory(data-synth)
+add_subdirectory(capture)
+add_subdirectory(calibrate)
+add_subdirectory(reconstruct)
+add_subdirectory(retarget)
+add_subdirectory(apps)
+
+if(MOCAP_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(MOCAP_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,120 @@
+// `mocap demo` and `mocap eval`.
+#include <filesystem>
+#include <iostream>
+
+#include "apps/cli/command.h"
+#include "apps/cli/options.h"
+#include "apps/pipeline/demo.h"
+#include "apps/pipeline/evaluate.h"
+#include "formats/bvh.h"
+#include "formats/session.h"
+
+namespace mocap::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct DemoArgs {
+  DemoOptions o;
+  std::string report, rig = "studio-8";
+  double seconds = 4.0;
+  uint64_t seed = 1;
+};
+
+Runner SetupDemo(CLI::App* app) {
+  auto a = std::make_shared<DemoArgs>();
+  a->o.out_dir = (fs::temp_directory_path() / "mocap-demo").string();
+  app->add_option("--out", a->o.out_dir, "folder for the session and results")->capture_default_str();
+  app->add_option("--seconds", a->seconds, "length of the take")->capture_default_str();
+  app->add_option("--performance", a->o.synth.performance.kind, "walk or rom")->capture_default_str();
+  app->add_option("--rig", a->rig, "studio-8, studio-N or ring:N[:WxH][:fisheye]")->capture_default_str();
+  app->add_option("--seed", a->seed, "random seed of the take")->capture_default_str();
+  app->add_option("--reflections", a->o.synth.render.reflections, "static reflections per camera")
+      ->capture_default_str();
+  app->add_option("--flicker", a->o.synth.render.flicker, "relative marker flicker")->capture_default_str();
+  app->add_flag("--save-frames", a->o.save_frames, "also write the rendered frames as PNG");
+  app->add_option("--threads", a->o.threads, "worker threads (0: one per core)")->capture_default_str();
+  app->add_option("--report", a->report, "write the figures as JSON");
+  return [a] {
+    DemoOptions o = a->o;
+    const uint64_t seed = a->seed;
+    o.synth.rig = synth::ParseRigSpec(a->rig);
+    o.synth.performance.seconds = a->seconds;
+    o.synth.performance.seed = seed;
+    o.synth.render.seed = seed;
+    Validate(o, "demo");
+    if (!a->report.empty()) RequireOutput(a->report);
+    std::cerr << "mocap demo: " << a->rig << ", " << o.synth.performance.kind << ", " << a->seconds
+              << " s, into " << o.out_dir << "\n";
+    std::string last;
+    int last_pct = -1;
+    const DemoResult r = RunDemo(o, [&](const std::string& stage, long d, long n) {
+      const int pct = n ? static_cast<int>(100 * d / n) : 100;
+      if (stage != last) {
+        if (!last.empty()) std::cerr << "\n";
+        last = stage;
+        last_pct = -1;
+      }
+      if (pct / 10 != last_pct / 10 || pct == 100) {
+        std::cerr << "\r  " << stage << " " << pct << "%" << std::flush;
+        last_pct = pct;
+      }
+    });
+    std::cerr << "\n";
+    EmitReport(r.report, a->report);
+    std::cout << "\nsession: " << r.session_dir << "\nmarkers: " << r.markers_path
+              << "\nmotion:  " << r.motion_path << "\n";
+    return 0;
+  };
+}
+
+struct EvalArgs {
+  std::string session, detections, markers, motion, report;
+};
+
+Runner SetupEval(CLI::App* app) {
+  auto a = std::make_shared<EvalArgs>();
+  app->add_option("session", a->session, "synthetic session folder (with truth/)")->required();
+  app->add_option("--detections", a->detections, "2D detections CSV (default: the session's)");
+  app->add_option("--markers", a->markers, "3D marker trajectories (.trc)");
+  app->add_option("--motion", a->motion, "solved motion (.bvh)");
+  app->add_option("--report", a->report, "write the figures as JSON");
+  return [a] {
+    RequireDir(a->session, "session");
+    const synth::SynthTruth truth = synth::ReadSynthTruth(a->session);
+    Report rep;
+    EvalOptions eo;
+    const std::string dpath =
+        a->detections.empty() ? (fs::path(a->session) / "detections.csv").string() : a->detections;
+    bool any = false;
+    if (fs::exists(dpath)) {
+      const SessionInfo info = ReadSessionInfo(a->session);
+      EvaluateDetections(truth, ReadDetectionsCsv(dpath, info), eo, &rep);
+      any = true;
+    } else if (!a->detections.empty()) {
+      throw Error(dpath + ": not found");
+    }
+    if (!a->markers.empty()) {
+      RequireFile(a->markers, "marker file");
+      EvaluateMarkers(truth, ReadMarkers(a->markers), eo, &rep);
+      any = true;
+    }
+    if (!a->motion.empty()) {
+      RequireFile(a->motion, "motion file");
+      const BvhFile b = ReadBvh(a->motion);
+      EvaluateMotion(truth, b.skeleton, b.motion, &rep);
+      any = true;
+    }
+    if (!any) throw UsageError("eval: nothing to evaluate (give --markers, --motion or detections)");
+    if (!a->report.empty()) RequireOutput(a->report);
+    EmitReport(rep, a->report);
+    return 0;
+  };
+}
+
+Registrar demo("demo", "synthesize a session, run the whole pipeline, print each stage's accuracy",
+               SetupDemo);
+Registrar eval("eval", "compare results with a synthetic session's ground truth", SetupEval);
+
+}  // namespace
+}  // namespace mocap::cli

@@ -1,0 +1,221 @@
+// `mocap detect`, `mocap reconstruct` and `mocap solve`: the pipeline's stages on files.
+#include <atomic>
+#include <filesystem>
+#include <mutex>
+#include <iostream>
+
+#include "apps/cli/command.h"
+#include "apps/cli/options.h"
+#include "apps/pipeline/demo.h"
+#include "core/body_model.h"
+#include "formats/bvh.h"
+#include "formats/image_io.h"
+#include "formats/markerset_json.h"
+#include "formats/rig_json.h"
+#include "formats/session.h"
+#include "reconstruct/reconstruct.h"
+#include "retarget/ik.h"
+
+namespace mocap::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+void AddDetectOptions(CLI::App* app, DetectOptions* o) {
+  app->add_option("--threshold", o->threshold, "grey level a marker pixel reaches (8-bit scale)")
+      ->capture_default_str();
+  app->add_option("--min-area", o->min_area, "smallest blob, pixels")->capture_default_str();
+  app->add_option("--max-area", o->max_area, "largest blob, pixels")->capture_default_str();
+}
+
+// Detects markers in every frame of a session's frames/ folder.
+Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, const DetectOptions& o,
+                               int threads) {
+  const int F = info.frame_count, C = static_cast<int>(info.cameras.size());
+  for (const auto& cam : info.cameras)
+    if (!fs::is_directory(fs::path(dir) / "frames" / cam))
+      throw Error(dir + ": frames/" + cam + " is missing (session.json lists camera '" + cam + "')");
+  Detections det;
+  det.Resize(F, C);
+  Progress p("detecting", long(F) * C);
+  std::atomic<long> done{0};
+  std::mutex mu;
+  std::vector<std::string> warnings;
+  ParallelFor(F * C, threads, [&](int i) {
+    const int f = i / C, c = i % C;
+    const std::string path = FindFrame(dir, info.cameras[c], f);
+    if (path.empty()) {
+      std::lock_guard<std::mutex> l(mu);
+      warnings.push_back("frame " + std::to_string(f) + " of " + info.cameras[c] + " is missing");
+      return;
+    }
+    const Image img = ReadImage(path);
+    DetectStats st;
+    det.frames[f][c] = DetectMarkers(img, o, &st);
+    std::lock_guard<std::mutex> l(mu);
+    if (st.rejected_large > 0 && st.blobs == st.rejected_large && img.width * img.height > 0)
+      warnings.push_back(path + ": only oversized blobs (a white or saturated frame?)");
+    p.Update(++done);
+  });
+  p.Done();
+  const size_t shown = std::min<size_t>(warnings.size(), 10);
+  for (size_t k = 0; k < shown; ++k) std::cerr << "warning: " << warnings[k] << "\n";
+  if (warnings.size() > shown) std::cerr << "warning: ... and " << warnings.size() - shown << " more\n";
+  return det;
+}
+
+struct DetectArgs {
+  std::string session, report;
+  DetectOptions o;
+  int threads = 0;
+};
+
+Runner SetupDetect(CLI::App* app) {
+  auto a = std::make_shared<DetectArgs>();
+  app->add_option("session", a->session, "session folder")->required();
+  AddDetectOptions(app, &a->o);
+  app->add_option("--threads", a->threads, "worker threads (0: one per core)");
+  app->add_option("--report", a->report, "write the figures as JSON");
+  return [a] {
+    Validate(a->o, "detect");
+    RequireDir(a->session, "session");
+    const SessionInfo info = ReadSessionInfo(a->session);
+    if (!SessionHasFrames(a->session, info)) throw Error(a->session + ": the session has no frames/ to detect in");
+    const Detections det = DetectSessionFrames(a->session, info, a->o, a->threads);
+    WriteDetectionsCsv((fs::path(a->session) / "detections.csv").string(), det, info);
+    Report rep;
+    long n = 0;
+    for (const auto& f : det.frames)
+      for (const auto& c : f) n += static_cast<long>(c.size());
+    rep.Add("detect", "centroids", static_cast<double>(n), "count");
+    rep.Add("detect", "centroids per camera frame", det.num_frames() ? double(n) / (det.num_frames() * std::max(1, det.num_cameras)) : 0, "count");
+    EmitReport(rep, a->report);
+    return 0;
+  };
+}
+
+// The marker set and skeleton a take is labelled and solved with.
+void LoadBody(const std::string& markerset, const std::string& skeleton, MarkerSet* ms, Skeleton* sk) {
+  *ms = BuiltinMarkerSet();
+  *sk = BuiltinSkeleton();
+  if (!markerset.empty() && markerset != "cmu-41" && markerset != "cmu") {
+    RequireFile(markerset, "marker set");
+    *ms = ReadMarkerSetJson(markerset);
+  }
+  if (!skeleton.empty()) {
+    RequireFile(skeleton, "skeleton");
+    *sk = ReadBvh(skeleton).skeleton;
+  }
+}
+
+struct ReconArgs {
+  std::string session, rig, out, markerset, report;
+  ReconstructOptions o;
+  DetectOptions d;
+};
+
+Runner SetupReconstruct(CLI::App* app) {
+  auto a = std::make_shared<ReconArgs>();
+  app->add_option("session", a->session, "session folder")->required();
+  app->add_option("--rig", a->rig, "calibration (rig.json); default: the session's")->capture_default_str();
+  app->add_option("--out", a->out, "marker trajectories to write (.trc)")->required();
+  app->add_option("--markerset", a->markerset, "cmu-41 (built in) or a marker set file (.json)");
+  app->add_option("--max-ray-distance", a->o.correspond.max_ray_distance, "metres")->capture_default_str();
+  app->add_option("--max-reprojection", a->o.correspond.max_reprojection, "pixels")->capture_default_str();
+  app->add_option("--min-rays", a->o.correspond.min_rays, "fewest cameras per point")->capture_default_str();
+  app->add_option("--track-gate", a->o.track.gate, "metres")->capture_default_str();
+  app->add_option("--threads", a->o.threads, "worker threads (0: one per core)");
+  AddDetectOptions(app, &a->d);
+  app->add_option("--report", a->report, "write the figures as JSON");
+  return [a] {
+    Validate(a->o, "reconstruct");
+    RequireDir(a->session, "session");
+    RequireOutput(a->out);
+    const SessionInfo info = ReadSessionInfo(a->session);
+    const std::string rig_path = a->rig.empty() ? (fs::path(a->session) / "rig.json").string() : a->rig;
+    RequireFile(rig_path, "rig");
+    const Rig file_rig = ReadRigJson(rig_path).rig;
+    // The rig in the session's camera order; every camera must be calibrated.
+    Rig rig;
+    for (const auto& name : info.cameras) {
+      const int k = file_rig.Find(name);
+      if (k < 0) throw Error(rig_path + ": no camera '" + name + "' (the session records it)");
+      if (!file_rig.cameras[k].has_pose) throw Error(rig_path + ": camera '" + name + "' has no pose");
+      rig.cameras.push_back(file_rig.cameras[k]);
+    }
+    const std::string dpath = (fs::path(a->session) / "detections.csv").string();
+    Detections det;
+    if (fs::exists(dpath)) {
+      det = ReadDetectionsCsv(dpath, info);
+    } else {
+      if (!SessionHasFrames(a->session, info)) throw Error(a->session + ": no detections.csv and no frames/");
+      det = DetectSessionFrames(a->session, info, a->d, a->o.threads);
+      WriteDetectionsCsv(dpath, det, info);
+    }
+    MarkerSet ms;
+    Skeleton sk;
+    LoadBody(a->markerset, "", &ms, &sk);
+    ReconstructSummary s;
+    Progress p("reconstructing", info.frame_count);
+    const MarkerTrajectories m = Reconstruct(rig, det, info.fps, ms, sk, a->o, &s, [&](long d, long) { p.Update(d); });
+    p.Done();
+    WriteMarkers(a->out, m);
+    Report rep;
+    rep.Add("reconstruct", "frames", s.frames, "count");
+    rep.Add("reconstruct", "3D points", static_cast<double>(s.points), "count");
+    rep.Add("reconstruct", "cameras per point", s.mean_rays, "count");
+    rep.Add("reconstruct", "reprojection residual RMS", s.rms_residual_px, "px");
+    rep.Add("track", "trajectories", s.tracks, "count");
+    rep.Add("label", "labelled at the T-pose", s.label.labelled_tracks, "count");
+    rep.Add("label", "labelled later", s.label.relabelled_tracks, "count");
+    rep.Add("label", "unlabelled kept", s.label.unlabelled_tracks, "count");
+    rep.Add("label", "T-pose fit RMS", 1000 * s.label.tpose_fit_rms, "mm");
+    EmitReport(rep, a->report);
+    return 0;
+  };
+}
+
+struct SolveArgs {
+  std::string in, out, skeleton, markerset, report;
+  IKOptions o;
+};
+
+Runner SetupSolve(CLI::App* app) {
+  auto a = std::make_shared<SolveArgs>();
+  app->add_option("markers", a->in, "labelled marker trajectories (.trc)")->required();
+  app->add_option("--out", a->out, "motion to write (.bvh)")->required();
+  app->add_option("--skeleton", a->skeleton, "skeleton (.bvh); default: the built-in one");
+  app->add_option("--markerset", a->markerset, "marker set (.json); default: cmu-41");
+  app->add_option("--smoothness", a->o.smoothness, "weight of frame-to-frame change")->capture_default_str();
+  app->add_option("--report", a->report, "write the figures as JSON");
+  return [a] {
+    Validate(a->o, "solve");
+    RequireFile(a->in, "marker file");
+    RequireOutput(a->out);
+    MarkerSet ms;
+    Skeleton sk;
+    LoadBody(a->markerset, a->skeleton, &ms, &sk);
+    const MarkerTrajectories m = ReadMarkers(a->in);
+    IKSummary s;
+    Progress p("solving", m.num_frames);
+    const Motion motion = SolveIK(sk, ms, m, a->o, &s, [&](long d, long) { p.Update(d); });
+    p.Done();
+    WriteBvh(a->out, sk, motion);
+    Report rep;
+    rep.Add("solve", "frames", s.frames, "count");
+    rep.Add("solve", "frames skipped (too few markers)", s.skipped_frames, "count");
+    rep.Add("solve", "markers per frame", s.mean_markers, "count");
+    rep.Add("solve", "marker residual RMS", 1000 * s.rms_residual_m, "mm");
+    rep.Add("solve", "speed", s.seconds > 0 ? s.frames / s.seconds : 0, "fps");
+    EmitReport(rep, a->report);
+    return 0;
+  };
+}
+
+Registrar detect("detect", "find 2D marker centroids in a session's frames (writes detections.csv)",
+                 SetupDetect);
+Registrar reconstruct("reconstruct", "2D detections to labelled 3D marker trajectories", SetupReconstruct);
+Registrar solve("solve", "fit the skeleton to labelled markers: per-frame joint angles (BVH)", SetupSolve);
+
+}  // namespace
+}  // namespace mocap::cli

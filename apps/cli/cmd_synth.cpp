@@ -1,0 +1,62 @@
+// `mocap synth walk` and `mocap synth rom`: synthetic marker performances.
+#include <iostream>
+
+#include "apps/cli/command.h"
+#include "apps/cli/options.h"
+#include "data-synth/session_synth.h"
+
+namespace mocap::cli {
+namespace {
+
+struct SynthArgs {
+  synth::SynthSessionOptions o;
+  std::string out, rig = "studio-8";
+  bool no_frames = false;
+  uint64_t seed = 1;
+};
+
+Runner SetupPerformance(CLI::App* app, const std::string& kind) {
+  auto a = std::make_shared<SynthArgs>();
+  a->o.performance.kind = kind;
+  if (kind == "rom") a->o.performance.seconds = 0;
+  app->add_option("--out", a->out, "session folder to write")->required();
+  app->add_option("--seconds", a->o.performance.seconds,
+                  kind == "rom" ? "length (0: the whole range-of-motion trial)" : "length of the take")
+      ->capture_default_str();
+  app->add_option("--fps", a->o.performance.fps, "frames per second")->capture_default_str();
+  app->add_option("--rig", a->rig, "studio-8, studio-N or ring:N[:WxH][:fisheye]")->capture_default_str();
+  app->add_option("--seed", a->seed, "random seed")->capture_default_str();
+  app->add_option("--marker-diameter", a->o.render.marker_diameter, "metres")->capture_default_str();
+  app->add_option("--noise", a->o.render.noise_sigma, "sensor noise, grey levels")->capture_default_str();
+  app->add_option("--reflections", a->o.render.reflections, "static reflections per camera")
+      ->capture_default_str();
+  app->add_option("--flicker", a->o.render.flicker, "relative marker flicker")->capture_default_str();
+  app->add_option("--format", a->o.frame_ext, "frame files: png or pgm")->capture_default_str();
+  app->add_flag("--no-frames", a->no_frames, "write the truth and rig only, no frames");
+  app->add_option("--threads", a->o.threads, "worker threads (0: one per core)")->capture_default_str();
+  return [a] {
+    synth::SynthSessionOptions o = a->o;
+    o.rig = synth::ParseRigSpec(a->rig);
+    o.performance.seed = a->seed;
+    o.render.seed = a->seed;
+    o.write_frames = !a->no_frames;
+    Validate(o, "synth");
+    const synth::SynthTruth t = synth::MakeSynthTruth(o);
+    Progress p("rendering " + std::to_string(t.motion.num_frames) + " frames x " +
+                   std::to_string(t.rig.size()) + " cameras",
+               long(t.motion.num_frames) * t.rig.size());
+    synth::WriteSynthSession(a->out, o, t, [&](long d, long) { p.Update(d); });
+    p.Done();
+    std::cout << "wrote " << a->out << ": " << t.motion.num_frames << " frames, " << t.rig.size()
+              << " cameras, " << t.markers.num_markers() << " markers\n";
+    return 0;
+  };
+}
+
+Registrar walk("synth", "walk", "a walk along a circle, starting from a T-pose",
+               [](CLI::App* app) { return SetupPerformance(app, "walk"); });
+Registrar rom("synth", "rom", "a range-of-motion trial: T-pose, then each joint through its range",
+              [](CLI::App* app) { return SetupPerformance(app, "rom"); });
+
+}  // namespace
+}  // namespace mocap::cli

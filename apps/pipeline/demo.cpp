@@ -1,0 +1,144 @@
+// The demo pipeline.
+#include "apps/pipeline/demo.h"
+
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <mutex>
+
+#include "apps/pipeline/evaluate.h"
+#include "core/error.h"
+#include "formats/bvh.h"
+#include "formats/session.h"
+#include "formats/trc.h"
+
+namespace mocap {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+bool DemoOptions::IsValid(std::string* e) const {
+  if (!synth.IsValid(e) || !detect.IsValid(e) || !reconstruct.IsValid(e) || !ik.IsValid(e)) return false;
+  if (out_dir.empty()) return *e = "no output folder", false;
+  return true;
+}
+
+namespace {
+std::string Ext(const std::string& p) {
+  std::string e = fs::path(p).extension().string();
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+}  // namespace
+
+void WriteMarkers(const std::string& path, const MarkerTrajectories& m) {
+  const std::string e = Ext(path);
+  if (e == ".trc") return WriteTrc(path, m);
+  throw Error(path + ": unsupported marker file type '" + e + "' (.trc)");
+}
+
+MarkerTrajectories ReadMarkers(const std::string& path) {
+  const std::string e = Ext(path);
+  if (e == ".trc") return ReadTrc(path);
+  throw Error(path + ": unsupported marker file type '" + e + "' (.trc)");
+}
+
+Detections DetectSynthetic(const synth::SynthTruth& t, const synth::RenderOptions& render,
+                           const DetectOptions& detect, int threads, double* render_s, double* detect_s,
+                           const std::function<void(long, long)>& progress) {
+  const int F = t.motion.num_frames, C = t.rig.size();
+  Detections det;
+  det.Resize(F, C);
+  std::atomic<long> done{0};
+  std::mutex mu;
+  double rs = 0, ds = 0;
+  ParallelFor(F * C, threads, [&](int i) {
+    const int f = i / C, c = i % C;
+    const auto a = Clock::now();
+    const Image img = synth::RenderTruthFrame(t, render, f, c);
+    const auto b = Clock::now();
+    det.frames[f][c] = DetectMarkers(img, detect);
+    const auto e = Clock::now();
+    std::lock_guard<std::mutex> l(mu);
+    rs += std::chrono::duration<double>(b - a).count();
+    ds += std::chrono::duration<double>(e - b).count();
+    const long d = ++done;
+    if (progress && (d % 200 == 0 || d == long(F) * C)) progress(d, long(F) * C);
+  });
+  if (render_s) *render_s = rs;
+  if (detect_s) *detect_s = ds;
+  return det;
+}
+
+DemoResult RunDemo(const DemoOptions& o, const StageProgress& progress) {
+  std::string err;
+  if (!o.IsValid(&err)) throw UsageError("demo: " + err);
+  DemoResult r;
+  Report& rep = r.report;
+  fs::create_directories(o.out_dir);
+  r.session_dir = (fs::path(o.out_dir) / "session").string();
+  r.markers_path = (fs::path(o.out_dir) / "markers.trc").string();
+  r.motion_path = (fs::path(o.out_dir) / "motion.bvh").string();
+
+  // 1. Synthesize the session and its truth.
+  auto t0 = Clock::now();
+  synth::SynthSessionOptions so = o.synth;
+  so.write_frames = o.save_frames;
+  so.threads = o.threads;
+  const synth::SynthTruth truth = synth::MakeSynthTruth(so);
+  synth::WriteSynthSession(r.session_dir, so, truth, [&](long d, long n) {
+    if (progress) progress("write frames", d, n);
+  });
+  const double synth_s = std::chrono::duration<double>(Clock::now() - t0).count();
+
+  // 2. Render and detect.
+  double render_s = 0, detect_s = 0;
+  const Detections det = DetectSynthetic(truth, so.render, o.detect, o.threads, &render_s, &detect_s,
+                                         [&](long d, long n) {
+                                           if (progress) progress("render + detect", d, n);
+                                         });
+  SessionInfo info = ReadSessionInfo(r.session_dir);
+  WriteDetectionsCsv((fs::path(r.session_dir) / "detections.csv").string(), det, info);
+
+  // 3. Reconstruct and label.
+  ReconstructSummary rs;
+  const MarkerTrajectories markers =
+      Reconstruct(truth.rig, det, truth.fps(), truth.markerset, truth.skeleton, o.reconstruct, &rs,
+                  [&](long d, long n) {
+                    if (progress) progress("reconstruct", d, n);
+                  });
+  WriteMarkers(r.markers_path, markers);
+
+  // 4. Solve the skeleton.
+  IKSummary is;
+  const Motion motion = SolveIK(truth.skeleton, truth.markerset, markers, o.ik, &is, [&](long d, long n) {
+    if (progress) progress("solve", d, n);
+  });
+  WriteBvh(r.motion_path, truth.skeleton, motion);
+
+  // 5. Measure.
+  EvalOptions eo;
+  EvaluateDetections(truth, det, eo, &rep);
+  EvaluateMarkers(truth, markers, eo, &rep);
+  rep.Add("label", "trajectories labelled at the T-pose", rs.label.labelled_tracks, "count");
+  rep.Add("label", "trajectories labelled later", rs.label.relabelled_tracks, "count");
+  rep.Add("label", "unlabelled trajectories kept", rs.label.unlabelled_tracks, "count");
+  EvaluateMotion(truth, truth.skeleton, motion, &rep);
+  rep.Add("solve", "marker residual RMS", 1000 * is.rms_residual_m, "mm");
+  const double frames = truth.motion.num_frames, cams = truth.rig.size();
+  rep.Add("time", "synthesize (truth, files)", synth_s, "s");
+  rep.Add("time", "render (CPU)", render_s, "s");
+  rep.Add("time", "detect (CPU)", detect_s, "s");
+  rep.Add("time", "detect per frame", 1000 * detect_s / (frames * cams), "ms");
+  rep.Add("time", "correspond + triangulate", rs.seconds_correspond, "s");
+  rep.Add("time", "track + label", rs.seconds_track + rs.seconds_label, "s");
+  rep.Add("time", "solve", is.seconds, "s");
+  rep.extra()["session"] = r.session_dir;
+  rep.extra()["markers"] = r.markers_path;
+  rep.extra()["motion"] = r.motion_path;
+  rep.extra()["frames"] = truth.motion.num_frames;
+  rep.extra()["cameras"] = truth.rig.size();
+  return r;
+}
+
+}  // namespace mocap

@@ -1,0 +1,27 @@
+// Accuracy of each stage's result against a synthetic session's ground truth.
+#pragma once
+#include "core/detections.h"
+#include "core/markers.h"
+#include "core/skeleton.h"
+#include "data-synth/session_synth.h"
+#include "formats/report.h"
+
+namespace mocap {
+
+struct EvalOptions {
+  double match_px = 1.5;       // a detection within this of a visible marker's true pixel matches it
+  double match_m = 0.01;       // a 3D point within this of a true marker matches it
+};
+
+// Centroid error (px RMS), detection rate and false detections.
+void EvaluateDetections(const synth::SynthTruth& truth, const Detections& det, const EvalOptions& opt,
+                        Report* report);
+// 3D error (mm RMS) of labelled markers, % of samples seen by 2+ cameras reconstructed,
+// % labelled correctly, ghost samples.
+void EvaluateMarkers(const synth::SynthTruth& truth, const MarkerTrajectories& m, const EvalOptions& opt,
+                     Report* report);
+// Joint-angle error (deg RMS over non-root joints), root and joint position errors.
+void EvaluateMotion(const synth::SynthTruth& truth, const Skeleton& skel, const Motion& motion,
+                    Report* report);
+
+}  // namespace mocap

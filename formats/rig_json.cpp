@@ -1,0 +1,133 @@
+// rig.json reader and writer with errors that name the file, camera and key.
+#include "formats/rig_json.h"
+
+#include <cmath>
+
+#include "core/error.h"
+#include "core/fileio.h"
+
+namespace mocap {
+
+namespace {
+using nlohmann::json;
+
+double Num(const json& o, const char* key, const std::string& where) {
+  if (!o.contains(key)) throw Error(where + "missing key '" + key + "'");
+  const json& v = o[key];
+  if (!v.is_number()) throw Error(where + "'" + key + "' is not a number");
+  const double d = v.get<double>();
+  if (!std::isfinite(d)) throw Error(where + "'" + key + "' is not finite");
+  return d;
+}
+
+void Vec(const json& o, const char* key, size_t min_n, size_t max_n, double* out, size_t* n_out,
+         const std::string& where) {
+  if (!o.contains(key)) throw Error(where + "missing key '" + key + "'");
+  const json& v = o[key];
+  if (!v.is_array() || v.size() < min_n || v.size() > max_n)
+    throw Error(where + "'" + key + "' must be an array of " + std::to_string(min_n) +
+                (min_n == max_n ? "" : " to " + std::to_string(max_n)) + " numbers");
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (!v[i].is_number()) throw Error(where + "'" + key + "' holds a non-number");
+    out[i] = v[i].get<double>();
+    if (!std::isfinite(out[i])) throw Error(where + "'" + key + "' holds a non-finite number");
+  }
+  if (n_out) *n_out = v.size();
+}
+}  // namespace
+
+RigFile ParseRigJson(const std::string& text, const std::string& path) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + e.what());
+  }
+  if (!j.is_object()) throw Error(path + ": not a JSON object");
+  if (j.contains("format") && j["format"] != "mocap-rig/1")
+    throw Error(path + ": unsupported format '" + j["format"].dump() + "' (expected mocap-rig/1)");
+  RigFile rf;
+  // A single-camera intrinsics file may be a bare camera object.
+  json cams;
+  if (j.contains("cameras")) {
+    cams = j["cameras"];
+  } else if (j.contains("fx")) {
+    cams = json::array({j});
+  } else {
+    throw Error(path + ": missing key 'cameras'");
+  }
+  if (!cams.is_array()) throw Error(path + ": 'cameras' must be an array");
+  for (size_t i = 0; i < cams.size(); ++i) {
+    const json& c = cams[i];
+    const std::string where = path + ": camera " + std::to_string(i) + ": ";
+    if (!c.is_object()) throw Error(where + "not an object");
+    Camera cam;
+    cam.name = c.value("name", "cam" + std::to_string(i));
+    if (c.contains("serial") && c["serial"].is_string()) cam.serial = c["serial"];
+    Intrinsics& K = cam.intrinsics;
+    const double w = Num(c, "width", where), h = Num(c, "height", where);
+    if (w < 1 || h < 1 || w > 100000 || h > 100000 || w != std::floor(w) || h != std::floor(h))
+      throw Error(where + "width/height must be whole numbers from 1 to 100000");
+    K.width = static_cast<int>(w);
+    K.height = static_cast<int>(h);
+    const std::string model = c.value("model", "pinhole-radtan");
+    if (!ParseLensModel(model, &K.model))
+      throw Error(where + "unknown lens model '" + model + "' (pinhole-radtan or fisheye-kb)");
+    K.fx = Num(c, "fx", where);
+    K.fy = Num(c, "fy", where);
+    K.cx = Num(c, "cx", where);
+    K.cy = Num(c, "cy", where);
+    if (K.fx <= 0 || K.fy <= 0) throw Error(where + "fx and fy must be positive");
+    K.dist.fill(0.0);
+    if (c.contains("dist")) {
+      size_t n = 0;
+      Vec(c, "dist", 0, static_cast<size_t>(K.NumDist()), K.dist.data(), &n, where);
+    }
+    cam.has_pose = c.contains("rvec") || c.contains("tvec");
+    if (cam.has_pose) {
+      Vec(c, "rvec", 3, 3, cam.pose.rvec.data(), nullptr, where);
+      Vec(c, "tvec", 3, 3, cam.pose.tvec.data(), nullptr, where);
+    }
+    if (rf.rig.Find(cam.name) >= 0) throw Error(where + "duplicate camera name '" + cam.name + "'");
+    rf.rig.cameras.push_back(cam);
+  }
+  for (auto it = j.begin(); it != j.end(); ++it)
+    if (it.key() != "format" && it.key() != "cameras") rf.extra[it.key()] = it.value();
+  return rf;
+}
+
+RigFile ReadRigJson(const std::string& path) { return ParseRigJson(ReadFile(path), path); }
+
+std::string RigToJson(const Rig& rig, const json& extra) {
+  json j = json::object();
+  j["format"] = "mocap-rig/1";
+  json cams = json::array();
+  for (const Camera& c : rig.cameras) {
+    const Intrinsics& K = c.intrinsics;
+    json o;
+    o["name"] = c.name;
+    if (!c.serial.empty()) o["serial"] = c.serial;
+    o["width"] = K.width;
+    o["height"] = K.height;
+    o["model"] = LensModelName(K.model);
+    o["fx"] = K.fx;
+    o["fy"] = K.fy;
+    o["cx"] = K.cx;
+    o["cy"] = K.cy;
+    o["dist"] = std::vector<double>(K.dist.begin(), K.dist.begin() + K.NumDist());
+    if (c.has_pose) {
+      o["rvec"] = {c.pose.rvec.x(), c.pose.rvec.y(), c.pose.rvec.z()};
+      o["tvec"] = {c.pose.tvec.x(), c.pose.tvec.y(), c.pose.tvec.z()};
+    }
+    cams.push_back(o);
+  }
+  j["cameras"] = cams;
+  for (auto it = extra.begin(); it != extra.end(); ++it) j[it.key()] = it.value();
+  return j.dump(2) + "\n";
+}
+
+void WriteRigJson(const std::string& path, const Rig& rig, const json& extra) {
+  WriteFileAtomic(path, RigToJson(rig, extra));
+}
+
+}  // namespace mocap

@@ -1,0 +1,142 @@
+// Session directory reading and writing.
+#include "formats/session.h"
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "core/error.h"
+#include "core/fileio.h"
+#include "formats/text.h"
+
+namespace mocap {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+SessionInfo ReadSessionInfo(const std::string& dir) {
+  const std::string path = (fs::path(dir) / "session.json").string();
+  if (!fs::is_directory(dir)) throw Error(dir + ": not a session directory");
+  json j;
+  try {
+    j = json::parse(ReadFile(path));
+  } catch (const json::parse_error& e) {
+    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + e.what());
+  }
+  if (!j.is_object()) throw Error(path + ": not a JSON object");
+  if (j.value("format", "") != "mocap-session/1")
+    throw Error(path + ": 'format' must be \"mocap-session/1\"");
+  SessionInfo s;
+  if (!j.contains("fps") || !j["fps"].is_number() || !(j["fps"].get<double>() > 0) ||
+      !std::isfinite(j["fps"].get<double>()))
+    throw Error(path + ": 'fps' must be a positive number");
+  s.fps = j["fps"];
+  if (!j.contains("frame_count") || !j["frame_count"].is_number_integer() ||
+      j["frame_count"].get<long long>() < 0 || j["frame_count"].get<long long>() > 100000000)
+    throw Error(path + ": 'frame_count' must be a whole number from 0 to 1e8");
+  s.frame_count = j["frame_count"];
+  if (!j.contains("cameras") || !j["cameras"].is_array())
+    throw Error(path + ": 'cameras' must be an array of names");
+  for (const auto& c : j["cameras"]) {
+    if (!c.is_string() || c.get<std::string>().empty())
+      throw Error(path + ": 'cameras' must hold non-empty names");
+    s.cameras.push_back(c);
+  }
+  for (auto it = j.begin(); it != j.end(); ++it)
+    if (it.key() != "format" && it.key() != "fps" && it.key() != "frame_count" &&
+        it.key() != "cameras")
+      s.extra[it.key()] = it.value();
+  return s;
+}
+
+void WriteSessionInfo(const std::string& dir, const SessionInfo& s) {
+  json j = json::object();
+  j["format"] = "mocap-session/1";
+  j["fps"] = s.fps;
+  j["frame_count"] = s.frame_count;
+  j["cameras"] = s.cameras;
+  for (auto it = s.extra.begin(); it != s.extra.end(); ++it) j[it.key()] = it.value();
+  WriteFileAtomic((fs::path(dir) / "session.json").string(), j.dump(2) + "\n");
+}
+
+std::string FramePath(const std::string& dir, const std::string& camera, int index,
+                      const std::string& ext) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "%06d.%s", index, ext.c_str());
+  return (fs::path(dir) / "frames" / camera / name).string();
+}
+
+std::string FindFrame(const std::string& dir, const std::string& camera, int index) {
+  for (const char* ext : {"png", "pgm"}) {
+    const std::string p = FramePath(dir, camera, index, ext);
+    if (fs::exists(p)) return p;
+  }
+  return "";
+}
+
+bool SessionHasFrames(const std::string& dir, const SessionInfo& info) {
+  return !info.cameras.empty() && fs::is_directory(fs::path(dir) / "frames" / info.cameras[0]);
+}
+
+Detections ReadDetectionsCsv(const std::string& path, const SessionInfo& info) {
+  const std::string text = ReadFile(path);
+  Detections d;
+  d.Resize(info.frame_count, static_cast<int>(info.cameras.size()));
+  LineReader lines(text);
+  std::string_view line;
+  long lineno = 0;
+  bool header = true;
+  std::vector<std::string_view> f;
+  while (lines.Next(&line, &lineno)) {
+    if (Trim(line).empty()) continue;
+    if (header) {
+      header = false;
+      if (!StartsWith(Trim(line), "frame"))
+        throw Error(AtLine(path, lineno) + "expected the header row frame,camera,x,y[,area,intensity]");
+      continue;
+    }
+    SplitFields(line, ',', &f);
+    if (f.size() < 4) throw Error(AtLine(path, lineno) + "expected at least 4 fields");
+    long frame;
+    if (!ParseInt(f[0], &frame) || frame < 0 || frame >= info.frame_count)
+      throw Error(AtLine(path, lineno) + "frame '" + std::string(f[0]) + "' out of range 0.." +
+                  std::to_string(info.frame_count - 1));
+    const std::string cam(Trim(f[1]));
+    int ci = -1;
+    for (size_t i = 0; i < info.cameras.size(); ++i)
+      if (info.cameras[i] == cam) ci = static_cast<int>(i);
+    if (ci < 0) {
+      long idx;
+      if (ParseInt(f[1], &idx) && idx >= 0 && idx < static_cast<long>(info.cameras.size()))
+        ci = static_cast<int>(idx);
+    }
+    if (ci < 0) throw Error(AtLine(path, lineno) + "unknown camera '" + cam + "'");
+    Centroid c;
+    double area = 0, inten = 0;
+    if (!ParseDouble(f[2], &c.x) || !ParseDouble(f[3], &c.y) ||
+        (f.size() > 4 && !ParseDouble(f[4], &area)) || (f.size() > 5 && !ParseDouble(f[5], &inten)))
+      throw Error(AtLine(path, lineno) + "expected finite numbers");
+    c.area = static_cast<float>(area);
+    c.intensity = static_cast<float>(inten);
+    d.frames[frame][ci].push_back(c);
+  }
+  if (header) throw Error(path + ": empty file (no header row)");
+  return d;
+}
+
+void WriteDetectionsCsv(const std::string& path, const Detections& d, const SessionInfo& info) {
+  std::string out = "frame,camera,x,y,area,intensity\n";
+  char buf[160];
+  for (int f = 0; f < d.num_frames(); ++f)
+    for (int c = 0; c < d.num_cameras; ++c)
+      for (const Centroid& p : d.frames[f][c]) {
+        const int n = std::snprintf(buf, sizeof(buf), "%d,%s,%.4f,%.4f,%.0f,%.1f\n", f,
+                                    info.cameras[c].c_str(), p.x, p.y, p.area, p.intensity);
+        out.append(buf, n);
+      }
+  WriteFileAtomic(path, out);
+}
+
+}  // namespace mocap

@@ -1,0 +1,31 @@
+// TRC marker files as OpenSim reads them: tab separated, eight header keys,
+// X1 Y1 Z1 ... column labels, empty cells for gaps. Millimetres by default.
+#pragma once
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/markers.h"
+
+namespace mocap {
+
+struct TrcWriteOptions {
+  std::string units = "mm";  // "mm" or "m"
+  int precision = 5;         // digits after the decimal point
+};
+
+// What a read noticed besides the data (for `mocap info`).
+struct TrcReadInfo {
+  std::string units;                  // the Units key as written
+  std::vector<std::string> warnings;  // disagreements the reader worked around
+};
+
+MarkerTrajectories ReadTrc(const std::string& path);
+MarkerTrajectories ParseTrc(std::string_view text, const std::string& path_for_errors);
+MarkerTrajectories ParseTrc(std::string_view text, const std::string& path_for_errors,
+                            TrcReadInfo* info);
+std::string TrcToString(const MarkerTrajectories& m, const std::string& file_name,
+                        const TrcWriteOptions& opt = {});
+void WriteTrc(const std::string& path, const MarkerTrajectories& m, const TrcWriteOptions& opt = {});
+
+}  // namespace mocap

@@ -1,0 +1,1 @@
+mocap_module(mocap_reconstruct reconstruct DEPS mocap_calibrate mocap_synth mocap_formats mocap_core mocap_ceres)

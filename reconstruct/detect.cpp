@@ -1,0 +1,161 @@
+// Run-based connected components with union-find over runs: rows are scanned eight
+// pixels at a time for any value over the threshold (most of an IR frame is dark),
+// runs of bright pixels are linked to the overlapping runs of the row above
+// (8-connectivity), and each run carries its weighted moments.
+#include "reconstruct/detect.h"
+
+#include <algorithm>
+#include <cstring>
+
+namespace mocap {
+
+bool DetectOptions::IsValid(std::string* e) const {
+  if (threshold < 1 || threshold > 65535) return *e = "threshold must be 1..65535", false;
+  if (min_area < 1 || max_area < min_area) return *e = "need 1 <= min_area <= max_area", false;
+  return true;
+}
+
+namespace {
+
+struct Run {
+  int y, x0, x1;  // inclusive
+  int label;
+};
+
+struct Moments {
+  double w = 0, wx = 0, wy = 0;
+  int area = 0;
+  int parent = -1;  // union-find; -1: a root
+};
+
+int Root(std::vector<Moments>& m, int i) {
+  while (m[i].parent >= 0) {
+    if (m[m[i].parent].parent >= 0) m[i].parent = m[m[i].parent].parent;
+    i = m[i].parent;
+  }
+  return i;
+}
+
+// Median of a sparse sample of pixels: the dark background's level.
+template <typename P>
+int EstimateBackground(const Image& img, const P* data) {
+  long n = 0;
+  const size_t total = size_t(img.width) * img.height;
+  const int shift = sizeof(P) == 1 ? 0 : 8;
+  int hist8[256] = {0};
+  for (size_t i = 0; i < total; i += 97) {
+    hist8[data[i] >> shift]++;
+    ++n;
+  }
+  long acc = 0;
+  for (int v = 0; v < 256; ++v) {
+    acc += hist8[v];
+    if (acc * 2 >= n) return v << shift;
+  }
+  return 0;
+}
+
+template <typename P>
+std::vector<Centroid> Detect(const Image& img, const P* data, const DetectOptions& o,
+                             DetectStats* st) {
+  const int W = img.width, H = img.height;
+  const int thr = o.threshold;
+  const int bg = o.background >= 0 ? o.background : EstimateBackground(img, data);
+  std::vector<Moments> mom;
+  std::vector<Run> prev, cur;
+  mom.reserve(256);
+  for (int y = 0; y < H; ++y) {
+    const P* row = data + size_t(y) * W;
+    cur.clear();
+    int x = 0;
+    while (x < W) {
+      if constexpr (sizeof(P) == 1) {
+        // Skip eight dark pixels at a time: a byte >= thr (thr <= 128) sets its high bit
+        // after adding 128 - thr; bytes >= 128 have it already.
+        if (thr <= 128) {
+          const uint64_t add = 0x0101010101010101ull * uint64_t(128 - thr);
+          while (x + 8 <= W) {
+            uint64_t v;
+            std::memcpy(&v, row + x, 8);
+            if (((v | (v + add)) & 0x8080808080808080ull) != 0) break;
+            x += 8;
+          }
+        }
+      }
+      while (x < W && row[x] < thr) ++x;
+      if (x >= W) break;
+      Run r{y, x, x, -1};
+      Moments m;
+      while (x < W && row[x] >= thr) {
+        const double w = static_cast<double>(row[x]) - bg;
+        m.w += w;
+        m.wx += w * x;
+        m.wy += w * y;
+        ++m.area;
+        ++x;
+      }
+      r.x1 = x - 1;
+      r.label = static_cast<int>(mom.size());
+      mom.push_back(m);
+      cur.push_back(r);
+    }
+    // Link to the previous row's runs that overlap (with diagonal neighbours).
+    size_t p = 0;
+    for (Run& r : cur) {
+      while (p < prev.size() && prev[p].x1 < r.x0 - 1) ++p;
+      for (size_t q = p; q < prev.size() && prev[q].x0 <= r.x1 + 1; ++q) {
+        const int a = Root(mom, r.label), b = Root(mom, prev[q].label);
+        if (a == b) continue;
+        const int keep = std::min(a, b), drop = std::max(a, b);
+        Moments& K = mom[keep];
+        const Moments& D = mom[drop];
+        K.w += D.w;
+        K.wx += D.wx;
+        K.wy += D.wy;
+        K.area += D.area;
+        mom[drop].parent = keep;
+      }
+    }
+    std::swap(prev, cur);
+  }
+  std::vector<Centroid> out;
+  DetectStats s;
+  s.background = bg;
+  for (size_t i = 0; i < mom.size(); ++i) {
+    const Moments& m = mom[i];
+    if (m.parent >= 0) continue;
+    ++s.blobs;
+    if (m.area < o.min_area) {
+      ++s.rejected_small;
+      continue;
+    }
+    if (m.area > o.max_area) {
+      ++s.rejected_large;
+      continue;
+    }
+    if (m.w <= 0) continue;
+    Centroid c;
+    c.x = m.wx / m.w;
+    c.y = m.wy / m.w;
+    c.area = static_cast<float>(m.area);
+    c.intensity = static_cast<float>(m.w);
+    out.push_back(c);
+  }
+  if (st) *st = s;
+  return out;
+}
+
+}  // namespace
+
+std::vector<Centroid> DetectMarkers(const Image& img, const DetectOptions& o, DetectStats* st) {
+  if (img.empty()) return {};
+  if (img.bits == 16) {
+    DetectOptions o16 = o;  // thresholds are given on the 8-bit scale
+    o16.threshold = o.threshold * 256;
+    if (o.background >= 0) o16.background = o.background * 256;
+    return Detect(img, reinterpret_cast<const uint16_t*>(img.data.data()), o16, st);
+  }
+  return Detect(img, img.data.data(), o, st);
+}
+
+}  // namespace mocap

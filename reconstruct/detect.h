@@ -1,0 +1,30 @@
+// Marker detection in one frame: threshold, connected components over runs, and
+// intensity-weighted sub-pixel centroids, in one pass over the image.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "core/detections.h"
+#include "core/image.h"
+
+namespace mocap {
+
+struct DetectOptions {
+  int threshold = 40;          // grey level (8-bit scale) a pixel must reach to be part of a blob
+  int background = -1;         // grey level subtracted from each weight; -1: estimated per frame
+  int min_area = 2;            // smallest blob, pixels
+  int max_area = 2000;         // largest blob, pixels (bigger ones are reflections or merged)
+  bool IsValid(std::string* error) const;
+};
+
+struct DetectStats {
+  int blobs = 0;           // connected components found
+  int rejected_small = 0;  // below min_area
+  int rejected_large = 0;  // above max_area
+  int background = 0;      // the background level used
+};
+
+std::vector<Centroid> DetectMarkers(const Image& img, const DetectOptions& opt,
+                                    DetectStats* stats = nullptr);
+
+}  // namespace mocap

@@ -1,0 +1,1 @@
+mocap_module(mocap_retarget retarget DEPS mocap_reconstruct mocap_formats mocap_core mocap_ceres)
