@@ -1,6 +1,7 @@
 // `mocap demo` and `mocap eval`.
 #include <filesystem>
 #include <iostream>
+#include <memory>
 
 #include "apps/cli/command.h"
 #include "apps/cli/options.h"
@@ -17,7 +18,7 @@ namespace fs = std::filesystem;
 struct DemoArgs {
   DemoOptions o;
   std::string report, rig = "studio-8";
-  double seconds = 4.0;
+  double seconds = 4.0;  // long enough for two strides after the T-pose
   uint64_t seed = 1;
 };
 
@@ -47,20 +48,16 @@ Runner SetupDemo(CLI::App* app) {
     std::cerr << "mocap demo: " << a->rig << ", " << o.synth.performance.kind << ", " << a->seconds
               << " s, into " << o.out_dir << "\n";
     std::string last;
-    int last_pct = -1;
+    std::unique_ptr<Progress> bar;
     const DemoResult r = RunDemo(o, [&](const std::string& stage, long d, long n) {
-      const int pct = n ? static_cast<int>(100 * d / n) : 100;
       if (stage != last) {
-        if (!last.empty()) std::cerr << "\n";
+        if (bar) bar->Done();
+        bar = std::make_unique<Progress>("  " + stage, n);
         last = stage;
-        last_pct = -1;
       }
-      if (pct / 10 != last_pct / 10 || pct == 100) {
-        std::cerr << "\r  " << stage << " " << pct << "%" << std::flush;
-        last_pct = pct;
-      }
+      bar->Update(d);
     });
-    std::cerr << "\n";
+    if (bar) bar->Done();
     EmitReport(r.report, a->report);
     std::cout << "\nsession: " << r.session_dir << "\nmarkers: " << r.markers_path
               << "\nmotion:  " << r.motion_path << "\n";

@@ -38,7 +38,7 @@ void Progress::Update(long done) {
   if (pct == last_) return;
   if (tty_) {
     std::fprintf(stderr, "\r%s %3d%%", label_.c_str(), pct);
-  } else if (pct / 10 != last_ / 10 || last_ < 0) {
+  } else if (pct / 25 != last_ / 25 || last_ < 0) {
     std::fprintf(stderr, "%s %d%%\n", label_.c_str(), pct);
   }
   last_ = pct;
@@ -46,6 +46,8 @@ void Progress::Update(long done) {
 
 void Progress::Done() {
   if (tty_) std::fprintf(stderr, "\r%s done\n", label_.c_str());
+  else if (last_ < 100) std::fprintf(stderr, "%s 100%%\n", label_.c_str());
+  last_ = 100;
 }
 
 }  // namespace mocap::cli

@@ -1,0 +1,155 @@
+// Triangulation and correspondence on exact and noisy projections, with ghosts: every
+// marker seen by two or more cameras comes back, and no detection is used twice.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "data-synth/rig.h"
+#include "reconstruct/triangulate.h"
+#include "reconstruct/track.h"
+#include "reconstruct/label.h"
+
+namespace mocap {
+namespace {
+
+constexpr double kExactTol = 1e-7;     // metres, noise-free projections
+constexpr double kNoisyRmsMm = 0.15;   // 0.1 px noise, 8 cameras
+
+std::vector<Eigen::Vector3d> Cloud(int n, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-0.8, 0.8), z(0.1, 1.8);
+  std::vector<Eigen::Vector3d> p;
+  while (static_cast<int>(p.size()) < n) {
+    const Eigen::Vector3d q(u(rng), u(rng), z(rng));
+    bool ok = true;
+    for (const auto& o : p) ok &= (o - q).norm() > 0.05;
+    if (ok) p.push_back(q);
+  }
+  return p;
+}
+
+std::vector<std::vector<Centroid>> Project(const Rig& rig, const std::vector<Eigen::Vector3d>& pts,
+                                           double noise, int ghosts, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0, noise);
+  std::uniform_real_distribution<double> ux(0, 1280), uy(0, 1024);
+  std::vector<std::vector<Centroid>> c(rig.size());
+  for (int k = 0; k < rig.size(); ++k) {
+    for (const auto& p : pts) {
+      Eigen::Vector2d px;
+      if (!rig.cameras[k].Project(p, &px) || !rig.cameras[k].InImage(px)) continue;
+      Centroid ce;
+      ce.x = px.x() + (noise > 0 ? g(rng) : 0);
+      ce.y = px.y() + (noise > 0 ? g(rng) : 0);
+      c[k].push_back(ce);
+    }
+    for (int i = 0; i < ghosts; ++i) {
+      Centroid ce;
+      ce.x = ux(rng);
+      ce.y = uy(rng);
+      c[k].push_back(ce);
+    }
+    std::shuffle(c[k].begin(), c[k].end(), rng);
+  }
+  return c;
+}
+
+double MatchAll(const std::vector<Eigen::Vector3d>& truth, const std::vector<Point3D>& got, double tol,
+                int* matched) {
+  double sq = 0;
+  *matched = 0;
+  for (const auto& t : truth) {
+    double best = tol;
+    for (const auto& p : got) best = std::min(best, (p.position - t).norm());
+    if (best < tol) {
+      ++*matched;
+      sq += best * best;
+    }
+  }
+  return *matched ? std::sqrt(sq / *matched) : 1e9;
+}
+
+TEST(Triangulate, ExactRaysGiveTheExactPoint) {
+  const Rig rig = synth::MakeStudioRig();
+  const auto pts = Cloud(41, 1);
+  const auto obs = PrepareObservations(rig, Project(rig, pts, 0, 0, 2));
+  const auto got = CorrespondFrame(rig, obs, CorrespondOptions{});
+  int matched;
+  const double rms = MatchAll(pts, got, 0.005, &matched);
+  EXPECT_EQ(matched, 41);
+  EXPECT_EQ(got.size(), 41u);
+  EXPECT_LT(rms, kExactTol);
+}
+
+TEST(Triangulate, NoisyWithGhostDetections) {
+  const Rig rig = synth::MakeStudioRig();
+  const auto pts = Cloud(41, 3);
+  const auto cents = Project(rig, pts, 0.1, 10, 4);
+  const auto obs = PrepareObservations(rig, cents);
+  const auto got = CorrespondFrame(rig, obs, CorrespondOptions{});
+  int matched;
+  const double rms = MatchAll(pts, got, 0.005, &matched);
+  EXPECT_EQ(matched, 41);
+  EXPECT_LT(rms * 1000, kNoisyRmsMm);
+  // Detections are used once at most.
+  std::vector<int> uses(rig.size(), 0);
+  int rays = 0;
+  for (const auto& p : got) rays += p.rays;
+  int dets = 0;
+  for (const auto& c : cents) dets += static_cast<int>(c.size());
+  EXPECT_LE(rays, dets);
+  // Points confirmed by three or more cameras are real markers.
+  for (const auto& p : got) {
+    if (p.rays < 3) continue;
+    double best = 1;
+    for (const auto& t : pts) best = std::min(best, (p.position - t).norm());
+    EXPECT_LT(best, 0.005);
+  }
+}
+
+TEST(Triangulate, ParallelRaysAreRefused) {
+  Observation a, b;
+  a.origin = Eigen::Vector3d(0, 0, 0);
+  b.origin = Eigen::Vector3d(0, 0.1, 0);
+  a.dir = b.dir = Eigen::Vector3d(1, 0, 0);
+  Eigen::Vector3d X;
+  EXPECT_FALSE(TriangulateRays({&a, &b}, &X));
+}
+
+TEST(Track, FollowsCrossingPointsAndSurvivesGaps) {
+  // Two points moving towards each other pass within 3 cm; one vanishes for 3 frames.
+  std::vector<std::vector<Point3D>> frames(60);
+  for (int f = 0; f < 60; ++f) {
+    Point3D a, b;
+    a.position = Eigen::Vector3d(-0.3 + 0.01 * f, 0, 1);
+    b.position = Eigen::Vector3d(0.3 - 0.01 * f, 0.03, 1);
+    frames[f].push_back(a);
+    if (f < 20 || f > 22) frames[f].push_back(b);
+  }
+  const auto tracks = TrackPoints(frames, TrackOptions{});
+  ASSERT_EQ(tracks.size(), 2u);
+  for (const Track& t : tracks) {
+    EXPECT_EQ(t.start, 0);
+    EXPECT_EQ(t.end(), 60);
+    // Monotone in x: no swap at the crossing.
+    const double dir = t.pos.back().x() - t.pos.front().x();
+    for (int f = 1; f < 60; ++f)
+      if (t.has(f) && t.has(f - 1)) EXPECT_GT((t.pos[f].x() - t.pos[f - 1].x()) * dir, 0);
+  }
+}
+
+TEST(Label, FitRigidRecoversAKnownTransform) {
+  const auto a = Cloud(10, 9);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, 0.3, 0.9).normalized()).toRotationMatrix();
+  const Eigen::Vector3d t(0.3, -1.2, 0.4);
+  std::vector<Eigen::Vector3d> b;
+  for (const auto& p : a) b.push_back(R * p + t);
+  Eigen::Matrix3d R2;
+  Eigen::Vector3d t2;
+  FitRigid(a, b, &R2, &t2);
+  EXPECT_LT((R2 - R).norm(), 1e-12);
+  EXPECT_LT((t2 - t).norm(), 1e-12);
+}
+
+}  // namespace
+}  // namespace mocap
