@@ -236,6 +236,7 @@ BvhFile ParseBvh(std::string_view text, const std::string& path, const BvhOption
     if (++c == nch) c = 0;
     b = q;
   }
+  if (!text.empty() && text.back() == '\n') --lineno;  // name the last line, not the one after
   if (k < total)
     throw Error(AtLine(path, lineno) + "file ends after " + std::to_string(k) + " of " +
                 std::to_string(total) + " values (" + std::to_string(frames) + " frames x " +

@@ -67,16 +67,16 @@ TEST(Demo, SameSeedSameResult) {
   EXPECT_EQ(sa.str(), sb.str());
 }
 
-struct Run {
+struct CliRun {
   int status;
   std::string out, err;
 };
 
-Run Cli(const std::string& args) {
+CliRun Cli(const std::string& args) {
   const std::string base = (fs::path(MOCAP_TEST_BINARY_DIR) / "cli-out").string();
   const std::string cmd = std::string(MOCAP_CLI) + " " + args + " >" + base + ".stdout 2>" + base + ".stderr";
   const int rc = std::system(cmd.c_str());
-  Run r;
+  CliRun r;
   r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
   std::ifstream o(base + ".stdout"), e(base + ".stderr");
   std::stringstream so, se;
@@ -97,14 +97,14 @@ TEST(Cli, UsageErrorsExitTwo) {
 
 TEST(Cli, BadInputExitsOneAndNamesTheFile) {
   testing::TempDir dir("cli-bad");
-  const Run r = Cli("reconstruct " + dir.str() + "/nothing --out " + dir.str() + "/m.trc");
+  const CliRun r = Cli("reconstruct " + dir.str() + "/nothing --out " + dir.str() + "/m.trc");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("error: "), std::string::npos);
   EXPECT_NE(r.err.find("nothing"), std::string::npos);
   // A session.json that is not JSON: the error names the file and the byte.
   fs::create_directories(dir / "s");
   std::ofstream(dir / "s/session.json") << "{\"format\": \"mocap-session/1\", \"fps\": 120,,}";
-  const Run r2 = Cli("detect " + dir / "s");
+  const CliRun r2 = Cli("detect " + dir / "s");
   EXPECT_EQ(r2.status, 1);
   EXPECT_NE(r2.err.find("session.json: byte"), std::string::npos) << r2.err;
   EXPECT_FALSE(fs::exists(dir / "m.trc"));
@@ -118,7 +118,7 @@ TEST(Cli, SynthDetectReconstructSolveEval) {
   ASSERT_EQ(Cli("detect " + s).status, 0);
   ASSERT_EQ(Cli("reconstruct " + s + " --out " + dir / "m.trc").status, 0);
   ASSERT_EQ(Cli("solve " + dir / "m.trc" + " --out " + dir / "m.bvh").status, 0);
-  const Run e = Cli("eval " + s + " --markers " + dir / "m.trc" + " --motion " + dir / "m.bvh" +
+  const CliRun e = Cli("eval " + s + " --markers " + dir / "m.trc" + " --motion " + dir / "m.bvh" +
                     " --report " + dir / "eval.json");
   ASSERT_EQ(e.status, 0) << e.err;
   EXPECT_NE(e.out.find("3D error RMS"), std::string::npos);
