@@ -139,8 +139,10 @@ TEST(Render, LightIsCentredOnTheProjection) {
     ASSERT_GT(w, 0);
     EXPECT_NEAR(wx / w, v[0].px.x(), kCentroidTol);
     EXPECT_NEAR(wy / w, v[0].px.y(), kCentroidTol);
-    // Apparent size: a 14 mm sphere at this depth.
-    EXPECT_NEAR(v[0].radius_px, cam.intrinsics.fx * 0.007 / (cam.pose.CamFromWorld(p).norm()), 0.05);
+    // Apparent size: a 14 mm sphere at this distance, within what mild distortion and
+    // the off-axis stretch change (a few per cent).
+    const double pinhole = cam.intrinsics.fx * 0.007 / cam.pose.CamFromWorld(p).norm();
+    EXPECT_NEAR(v[0].radius_px / pinhole, 1.0, 0.05);
   }
 }
 

@@ -12,8 +12,10 @@
 namespace mocap {
 namespace {
 
-constexpr double kExactTol = 1e-7;     // metres, noise-free projections
-constexpr double kNoisyRmsMm = 0.15;   // 0.1 px noise, 8 cameras
+constexpr double kExactTol = 1e-7;  // metres, noise-free projections
+// With noise, the matcher's points may be no worse than triangulating the true
+// correspondences from the same centroids (ratio of RMS errors).
+constexpr double kMaxRatioToTrueCorrespondences = 1.02;
 
 std::vector<Eigen::Vector3d> Cloud(int n, uint32_t seed) {
   std::mt19937 rng(seed);
@@ -28,29 +30,39 @@ std::vector<Eigen::Vector3d> Cloud(int n, uint32_t seed) {
   return p;
 }
 
+// Projections of `pts` (+ noise) and random ghosts; ids[c][i] is the point index of
+// centroid i of camera c, -1 for a ghost.
 std::vector<std::vector<Centroid>> Project(const Rig& rig, const std::vector<Eigen::Vector3d>& pts,
-                                           double noise, int ghosts, uint32_t seed) {
+                                           double noise, int ghosts, uint32_t seed,
+                                           std::vector<std::vector<int>>* ids = nullptr) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> g(0, noise);
   std::uniform_real_distribution<double> ux(0, 1280), uy(0, 1024);
   std::vector<std::vector<Centroid>> c(rig.size());
+  std::vector<std::vector<int>> id(rig.size());
   for (int k = 0; k < rig.size(); ++k) {
-    for (const auto& p : pts) {
+    std::vector<std::pair<Centroid, int>> all;
+    for (size_t i = 0; i < pts.size(); ++i) {
       Eigen::Vector2d px;
-      if (!rig.cameras[k].Project(p, &px) || !rig.cameras[k].InImage(px)) continue;
+      if (!rig.cameras[k].Project(pts[i], &px) || !rig.cameras[k].InImage(px)) continue;
       Centroid ce;
       ce.x = px.x() + (noise > 0 ? g(rng) : 0);
       ce.y = px.y() + (noise > 0 ? g(rng) : 0);
-      c[k].push_back(ce);
+      all.push_back({ce, static_cast<int>(i)});
     }
     for (int i = 0; i < ghosts; ++i) {
       Centroid ce;
       ce.x = ux(rng);
       ce.y = uy(rng);
-      c[k].push_back(ce);
+      all.push_back({ce, -1});
     }
-    std::shuffle(c[k].begin(), c[k].end(), rng);
+    std::shuffle(all.begin(), all.end(), rng);
+    for (const auto& [ce, i] : all) {
+      c[k].push_back(ce);
+      id[k].push_back(i);
+    }
   }
+  if (ids) *ids = id;
   return c;
 }
 
@@ -84,13 +96,27 @@ TEST(Triangulate, ExactRaysGiveTheExactPoint) {
 TEST(Triangulate, NoisyWithGhostDetections) {
   const Rig rig = synth::MakeStudioRig();
   const auto pts = Cloud(41, 3);
-  const auto cents = Project(rig, pts, 0.1, 10, 4);
+  std::vector<std::vector<int>> ids;
+  const auto cents = Project(rig, pts, 0.1, 10, 4, &ids);
   const auto obs = PrepareObservations(rig, cents);
   const auto got = CorrespondFrame(rig, obs, CorrespondOptions{});
   int matched;
   const double rms = MatchAll(pts, got, 0.005, &matched);
   EXPECT_EQ(matched, 41);
-  EXPECT_LT(rms * 1000, kNoisyRmsMm);
+  // The reference: each point from its true centroids.
+  double sq = 0;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    std::vector<const Observation*> mine;
+    for (int k = 0; k < rig.size(); ++k)
+      for (size_t j = 0; j < ids[k].size(); ++j)
+        if (ids[k][j] == static_cast<int>(i)) mine.push_back(&obs[k][j]);
+    Eigen::Vector3d X;
+    ASSERT_TRUE(TriangulateRays(mine, &X));
+    RefinePoint(rig, mine, &X);
+    sq += (X - pts[i]).squaredNorm();
+  }
+  const double reference = std::sqrt(sq / pts.size());
+  EXPECT_LT(rms, kMaxRatioToTrueCorrespondences * reference) << rms << " vs " << reference;
   // Detections are used once at most.
   std::vector<int> uses(rig.size(), 0);
   int rays = 0;
