@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages the suite builds and tests with. A no-op when all
+# are present; runs apt-get (through sudo when not root) only for what is missing.
+set -euo pipefail
+
+PACKAGES=(
+  build-essential cmake ninja-build ccache pkg-config git
+  libeigen3-dev libopencv-dev libopencv-contrib-dev libceres-dev libapriltag-dev
+  libaravis-dev libusb-1.0-0-dev libv4l-dev aravis-tools
+  libcli11-dev nlohmann-json3-dev libtbb-dev libpng-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  clang libclang-rt-14-dev iproute2
+)
+if [[ -n "${MOCAP_EXTRA_PACKAGES:-}" ]]; then
+  # shellcheck disable=SC2206
+  PACKAGES+=(${MOCAP_EXTRA_PACKAGES})
+fi
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [[ ${#missing[@]} -eq 0 ]]; then
+  echo "install-deps: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+
+SUDO=""
+if [[ $(id -u) -ne 0 ]]; then
+  SUDO="sudo"
+fi
+echo "install-deps: installing ${missing[*]}"
+$SUDO apt-get update -qq
+DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
