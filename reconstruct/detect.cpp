@@ -26,6 +26,7 @@ struct Moments {
   double w = 0, wx = 0, wy = 0;
   int area = 0;
   int parent = -1;  // union-find; -1: a root
+  int x0 = 1 << 30, x1 = -1, y0 = 1 << 30, y1 = -1;  // bounding box
 };
 
 int Root(std::vector<Moments>& m, int i) {
@@ -95,6 +96,9 @@ std::vector<Centroid> Detect(const Image& img, const P* data, const DetectOption
         ++x;
       }
       r.x1 = x - 1;
+      m.x0 = r.x0;
+      m.x1 = r.x1;
+      m.y0 = m.y1 = y;
       r.label = static_cast<int>(mom.size());
       mom.push_back(m);
       cur.push_back(r);
@@ -113,6 +117,10 @@ std::vector<Centroid> Detect(const Image& img, const P* data, const DetectOption
         K.wx += D.wx;
         K.wy += D.wy;
         K.area += D.area;
+        K.x0 = std::min(K.x0, D.x0);
+        K.x1 = std::max(K.x1, D.x1);
+        K.y0 = std::min(K.y0, D.y0);
+        K.y1 = std::max(K.y1, D.y1);
         mom[drop].parent = keep;
       }
     }
@@ -121,6 +129,42 @@ std::vector<Centroid> Detect(const Image& img, const P* data, const DetectOption
   std::vector<Centroid> out;
   DetectStats s;
   s.background = bg;
+  std::vector<int> roots;
+  for (size_t i = 0; i < mom.size(); ++i)
+    if (mom[i].parent < 0) roots.push_back(static_cast<int>(i));
+  // The threshold cuts off a spot's faint anti-aliased rim, which biases the centroid
+  // by up to a tenth of a pixel. Re-measure each blob over its box grown by one pixel,
+  // counting every pixel above the noise floor, unless another blob is that close.
+  const int floor_level = bg + o.rim_margin;
+  for (size_t a = 0; a < roots.size(); ++a) {
+    Moments& m = mom[roots[a]];
+    if (o.rim_margin < 0 || m.area < o.min_area || m.area > o.max_area) continue;
+    const int x0 = std::max(0, m.x0 - 1), x1 = std::min(W - 1, m.x1 + 1);
+    const int y0 = std::max(0, m.y0 - 1), y1 = std::min(H - 1, m.y1 + 1);
+    bool crowded = false;
+    for (size_t b = 0; b < roots.size() && !crowded; ++b) {
+      if (b == a) continue;
+      const Moments& n = mom[roots[b]];
+      crowded = n.x1 >= x0 - 1 && n.x0 <= x1 + 1 && n.y1 >= y0 - 1 && n.y0 <= y1 + 1;
+    }
+    if (crowded) continue;
+    double w = 0, wx = 0, wy = 0;
+    for (int y = y0; y <= y1; ++y) {
+      const P* row = data + size_t(y) * W;
+      for (int x = x0; x <= x1; ++x) {
+        if (row[x] <= floor_level) continue;
+        const double v = static_cast<double>(row[x]) - bg;
+        w += v;
+        wx += v * x;
+        wy += v * y;
+      }
+    }
+    if (w > 0) {
+      m.w = w;
+      m.wx = wx;
+      m.wy = wy;
+    }
+  }
   for (size_t i = 0; i < mom.size(); ++i) {
     const Moments& m = mom[i];
     if (m.parent >= 0) continue;
@@ -152,6 +196,7 @@ std::vector<Centroid> DetectMarkers(const Image& img, const DetectOptions& o, De
   if (img.bits == 16) {
     DetectOptions o16 = o;  // thresholds are given on the 8-bit scale
     o16.threshold = o.threshold * 256;
+    if (o.rim_margin > 0) o16.rim_margin = o.rim_margin * 256;
     if (o.background >= 0) o16.background = o.background * 256;
     return Detect(img, reinterpret_cast<const uint16_t*>(img.data.data()), o16, st);
   }

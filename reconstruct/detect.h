@@ -14,6 +14,8 @@ struct DetectOptions {
   int background = -1;         // grey level subtracted from each weight; -1: estimated per frame
   int min_area = 2;            // smallest blob, pixels
   int max_area = 2000;         // largest blob, pixels (bigger ones are reflections or merged)
+  int rim_margin = 3;          // grey levels above the background that count in a blob's rim;
+                               // -1: centroids from the thresholded pixels only
   bool IsValid(std::string* error) const;
 };
 
