@@ -11,7 +11,8 @@
 namespace mocap {
 
 bool ReconstructOptions::IsValid(std::string* e) const {
-  return correspond.IsValid(e) && track.IsValid(e) && label.IsValid(e);
+  return correspond.IsValid(e) && track.IsValid(e) && label.IsValid(e) && fill.IsValid(e) &&
+         filter.IsValid(e);
 }
 
 void ParallelFor(int n, int threads, const std::function<void(int)>& fn) {
@@ -83,6 +84,9 @@ MarkerTrajectories Reconstruct(const Rig& rig, const Detections& det, double fps
   s.tracks = static_cast<int>(tracks.size());
   MarkerTrajectories m = LabelTracks(&tracks, s.frames, fps, ms, skel, o.label, &s.label);
   auto t3 = Clock::now();
+  FillGaps(&m, o.fill, &s.fill);
+  FilterTrajectories(&m, o.filter, &s.spikes_removed);
+  s.seconds_fill = std::chrono::duration<double>(Clock::now() - t3).count();
   s.seconds_correspond = std::chrono::duration<double>(t1 - t0).count();
   s.seconds_track = std::chrono::duration<double>(t2 - t1).count();
   s.seconds_label = std::chrono::duration<double>(t3 - t2).count();

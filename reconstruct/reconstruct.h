@@ -10,6 +10,8 @@
 #include "core/rig.h"
 #include "core/skeleton.h"
 #include "reconstruct/detect.h"
+#include "reconstruct/fill.h"
+#include "reconstruct/filter.h"
 #include "reconstruct/label.h"
 #include "reconstruct/track.h"
 #include "reconstruct/triangulate.h"
@@ -20,6 +22,8 @@ struct ReconstructOptions {
   CorrespondOptions correspond;
   TrackOptions track;
   LabelOptions label;
+  FillOptions fill;
+  FilterOptions filter;
   int threads = 0;  // 0: one per core
   bool IsValid(std::string* error) const;
 };
@@ -31,7 +35,9 @@ struct ReconstructSummary {
   double rms_residual_px = 0;    // over all points
   int tracks = 0;
   LabelSummary label;
-  double seconds_correspond = 0, seconds_track = 0, seconds_label = 0;
+  FillSummary fill;
+  int spikes_removed = 0;
+  double seconds_correspond = 0, seconds_track = 0, seconds_label = 0, seconds_fill = 0;
 };
 
 using ProgressFn = std::function<void(long done, long total)>;
