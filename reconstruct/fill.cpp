@@ -132,11 +132,13 @@ bool RigidFill(const MarkerTrajectories& src, MarkerTrajectories* dst, const Gap
   return true;
 }
 
-// Iterated truncated-SVD fill of every gap at once.
+// Iterated truncated-SVD fill of every gap at once, in a frame that moves with the
+// body: each frame's markers are first brought onto a reference shape by a rigid fit
+// (so that walking across the room or turning does not use up the low-rank model),
+// and mapped back afterwards.
 void PcaFill(MarkerTrajectories* m, const std::vector<Gap>& gaps, const FillOptions& o,
              std::vector<char>* done) {
   const int F = m->num_frames, K = m->num_markers();
-  // Markers taking part: labelled ones (or all) with enough samples.
   std::vector<int> cols;
   for (int k = 0; k < K; ++k) {
     if (!o.fill_unlabelled && !Labelled(m->labels[k])) continue;
@@ -144,30 +146,59 @@ void PcaFill(MarkerTrajectories* m, const std::vector<Gap>& gaps, const FillOpti
     for (int f = 0; f < F; ++f) n += m->valid(f, k);
     if (n > F / 2) cols.push_back(k);
   }
-  if (cols.size() < 3 || F < 8) return;
+  if (cols.size() < 4 || F < 8) return;
   const int C = static_cast<int>(cols.size());
+  // Reference shape: the frame with the most markers.
+  int ref_f = 0, best = -1;
+  for (int f = 0; f < F; ++f) {
+    int n = 0;
+    for (int k : cols) n += m->valid(f, k);
+    if (n > best) best = n, ref_f = f;
+  }
+  std::vector<Eigen::Matrix3d> R(F, Eigen::Matrix3d::Identity());
+  std::vector<Eigen::Vector3d> T(F, Eigen::Vector3d::Zero());
+  for (int f = 0; f < F; ++f) {
+    std::vector<Eigen::Vector3d> a, b;
+    for (int k : cols)
+      if (m->valid(f, k) && m->valid(ref_f, k)) {
+        a.push_back(m->at(ref_f, k));
+        b.push_back(m->at(f, k));
+      }
+    if (a.size() >= 3) {
+      FitRigid(a, b, &R[f], &T[f]);
+    } else if (f > 0) {
+      R[f] = R[f - 1];
+      T[f] = T[f - 1];
+    }
+  }
+  auto to_local = [&](int f, const Eigen::Vector3d& x) -> Eigen::Vector3d {
+    return R[f].transpose() * (x - T[f]);
+  };
   Eigen::MatrixXd X(F, 3 * C);
   Eigen::MatrixXi missing = Eigen::MatrixXi::Zero(F, C);
-  // Start from linear interpolation (edges held) so the first SVD is sensible.
+  // Start from linear interpolation in the local frame (edges held).
   for (int c = 0; c < C; ++c) {
     const int k = cols[c];
     int last = -1;
     for (int f = 0; f < F; ++f) {
-      if (m->valid(f, k)) {
-        X.block<1, 3>(f, 3 * c) = m->at(f, k).transpose();
-        if (last >= 0 && f - last > 1)
-          for (int g = last + 1; g < f; ++g) {
-            const double s = double(g - last) / (f - last);
-            X.block<1, 3>(g, 3 * c) = ((1 - s) * m->at(last, k) + s * m->at(f, k)).transpose();
-          }
-        else if (last < 0)
-          for (int g = 0; g < f; ++g) X.block<1, 3>(g, 3 * c) = m->at(f, k).transpose();
-        last = f;
-      } else {
+      if (!m->valid(f, k)) {
         missing(f, c) = 1;
+        continue;
       }
+      const Eigen::Vector3d x = to_local(f, m->at(f, k));
+      X.block<1, 3>(f, 3 * c) = x.transpose();
+      if (last < 0) {
+        for (int g = 0; g < f; ++g) X.block<1, 3>(g, 3 * c) = x.transpose();
+      } else if (f - last > 1) {
+        const Eigen::RowVector3d xl = X.block<1, 3>(last, 3 * c);
+        for (int g = last + 1; g < f; ++g) {
+          const double s = double(g - last) / (f - last);
+          X.block<1, 3>(g, 3 * c) = (1 - s) * xl + s * x.transpose();
+        }
+      }
+      last = f;
     }
-    for (int g = last + 1; g < F && last >= 0; ++g) X.block<1, 3>(g, 3 * c) = m->at(last, k).transpose();
+    for (int g = last + 1; g < F && last >= 0; ++g) X.block<1, 3>(g, 3 * c) = X.block<1, 3>(last, 3 * c);
   }
   for (int it = 0; it < o.pca_iterations; ++it) {
     const Eigen::RowVectorXd mean = X.colwise().mean();
@@ -189,7 +220,7 @@ void PcaFill(MarkerTrajectories* m, const std::vector<Gap>& gaps, const FillOpti
           change += (v - X.block<1, 3>(f, 3 * c)).squaredNorm();
           X.block<1, 3>(f, 3 * c) = v;
         }
-    if (change < 1e-12) break;
+    if (change < 1e-14) break;
   }
   for (size_t gi = 0; gi < gaps.size(); ++gi) {
     if ((*done)[gi]) continue;
@@ -197,14 +228,16 @@ void PcaFill(MarkerTrajectories* m, const std::vector<Gap>& gaps, const FillOpti
     const auto it = std::find(cols.begin(), cols.end(), g.marker);
     if (it == cols.end()) continue;
     const int c = static_cast<int>(it - cols.begin());
-    // Remove the jump at both ends: blend the model's error there across the gap.
+    auto model = [&](int f) -> Eigen::Vector3d {
+      return R[f] * X.block<1, 3>(f, 3 * c).transpose() + T[f];
+    };
+    // The model's own reconstruction at the bounding samples, to remove any jump.
     const int a = g.first - 1, b = g.last + 1;
-    const Eigen::Vector3d ea = m->at(a, g.marker) - X.block<1, 3>(a, 3 * c).transpose();
-    const Eigen::Vector3d eb = m->at(b, g.marker) - X.block<1, 3>(b, 3 * c).transpose();
+    const Eigen::Vector3d ea = m->at(a, g.marker) - model(a), eb = m->at(b, g.marker) - model(b);
     for (int f = g.first; f <= g.last; ++f) {
       const double s = double(f - a) / (b - a);
       const size_t i = m->index(f, g.marker);
-      m->points[i] = X.block<1, 3>(f, 3 * c).transpose() + (1 - s) * ea + s * eb;
+      m->points[i] = model(f) + (1 - s) * ea + s * eb;
       m->residual[i] = 0.0f;
     }
     (*done)[gi] = 2;

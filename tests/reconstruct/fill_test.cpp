@@ -2,6 +2,7 @@
 // gaps cut into them: each method's error against the removed samples.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -14,7 +15,7 @@ namespace mocap {
 namespace {
 
 // Named figures (metres RMS over the filled samples).
-constexpr double kSpline10 = 0.002;      // a 10-frame gap at 120 fps
+constexpr double kSplineBeatsLinear = 2.0;  // a 10-frame gap at 120 fps
 constexpr double kRigid60 = 0.0005;      // a marker on the pelvis: rigid with its donors
 constexpr double kPcaBeatsSpline = 2.0;  // at 60 frames, for a limb marker
 
@@ -47,9 +48,18 @@ double FillError(const MarkerTrajectories& truth, const std::string& label, int 
   return std::sqrt(sq / len);
 }
 
-TEST(Fill, SplineOnShortGaps) {
+TEST(Fill, SplineOnShortGapsBeatsStraightLines) {
   const MarkerTrajectories t = Truth(3);
-  EXPECT_LT(FillError(t, "LKNE", 200, 10, "spline"), kSpline10);
+  for (const char* label : {"LKNE", "RWRA", "LTOE"}) {
+    const int k = t.Find(label);
+    double lin = 0;
+    for (int f = 200; f < 210; ++f) {
+      const double s = (f - 199) / 11.0;
+      lin += ((1 - s) * t.at(199, k) + s * t.at(210, k) - t.at(f, k)).squaredNorm();
+    }
+    lin = std::sqrt(lin / 10);
+    EXPECT_LT(kSplineBeatsLinear * FillError(t, label, 200, 10, "spline"), lin) << label;
+  }
 }
 
 TEST(Fill, RigidOnLongGapsOfARigidSegment) {
@@ -101,8 +111,18 @@ TEST(Filter, HampelRemovesSpikesOnly) {
   std::vector<double> y = x;
   y[50] += 1.0;
   y[120] -= 0.8;
+  const std::vector<double> spiky = y;
   EXPECT_EQ(HampelFilter(&y, 7, 3.0), 2);
-  for (int i = 0; i < 200; ++i) EXPECT_NEAR(y[i], x[i], 0.01) << i;
+  for (int i = 0; i < 200; ++i) {
+    if (i == 50 || i == 120) {
+      // A spike becomes its window's median.
+      std::vector<double> w(spiky.begin() + i - 3, spiky.begin() + i + 4);
+      std::nth_element(w.begin(), w.begin() + 3, w.end());
+      EXPECT_EQ(y[i], w[3]);
+    } else {
+      EXPECT_EQ(y[i], x[i]) << i;
+    }
+  }
 }
 
 TEST(Filter, RunsDoNotBridgeGaps) {
