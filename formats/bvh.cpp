@@ -169,6 +169,7 @@ BvhFile ParseBvh(std::string_view text, const std::string& path, const BvhOption
     return Trim(p.line_.substr(key.size()));
   };
   if (!p.NextLine()) p.Fail("expected 'Frames: N'");
+  const long frames_line = p.lineno_;
   long frames;
   const std::string_view fv = value_after("Frames:");
   if (fv.empty()) p.Fail("expected 'Frames: N'");
@@ -190,7 +191,7 @@ BvhFile ParseBvh(std::string_view text, const std::string& path, const BvhOption
   // Bound the allocation by what the text could hold (at least 2 bytes per value).
   const size_t rest = static_cast<size_t>(e - b);
   if (static_cast<double>(frames) * std::max(nch, 1) * 2 > static_cast<double>(rest) + 2)
-    p.Fail("Frames: " + std::to_string(frames) + " is more than the file holds");
+    throw Error(AtLine(path, frames_line) + "Frames: " + std::to_string(frames) + " is more than the file holds");
   out.motion.Resize(static_cast<int>(frames), nch);
   out.motion.frame_time = ft;
 
@@ -345,7 +346,11 @@ std::string BvhToString(const Skeleton& skel_in, const Motion& motion_in, const 
   }
   if (std::count(seen.begin(), seen.end(), 0) > 0) throw Error("BVH writer: joints unreachable from a root");
   s += "MOTION\nFrames: " + std::to_string(motion.num_frames) + "\nFrame Time: ";
-  AppendNum(&s, motion.frame_time, 10);
+  {
+    // Shortest text that reads back to the same double: rates survive round trips.
+    char ft[64];
+    s.append(ft, std::to_chars(ft, ft + sizeof(ft), motion.frame_time).ptr);
+  }
   s += "\n";
   // Source channel index and unit factor for each written column.
   std::vector<int> col;

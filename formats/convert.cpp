@@ -1,0 +1,324 @@
+// Conversion and description of files by extension.
+#include "formats/convert.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "core/error.h"
+#include "core/fileio.h"
+#include "formats/asf_amc.h"
+#include "formats/bvh.h"
+#include "formats/c3d.h"
+#include "formats/markers_csv.h"
+#include "formats/resample.h"
+#include "formats/text.h"
+#include "formats/trc.h"
+
+namespace mocap {
+
+FileKind KindOfPath(const std::string& path) {
+  std::string e = std::filesystem::path(path).extension().string();
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (e == ".bvh") return FileKind::kBvh;
+  if (e == ".asf") return FileKind::kAsf;
+  if (e == ".amc") return FileKind::kAmc;
+  if (e == ".c3d") return FileKind::kC3d;
+  if (e == ".trc") return FileKind::kTrc;
+  if (e == ".csv") return FileKind::kCsv;
+  return FileKind::kUnknown;
+}
+bool IsMotionKind(FileKind k) { return k == FileKind::kBvh || k == FileKind::kAmc || k == FileKind::kAsf; }
+bool IsMarkerKind(FileKind k) { return k == FileKind::kC3d || k == FileKind::kTrc || k == FileKind::kCsv; }
+
+double ParseUnitsPerMetre(const std::string& s) {
+  if (s == "mm") return 1000.0;
+  if (s == "cm") return 100.0;
+  if (s == "m") return 1.0;
+  if (s == "in" || s == "inch") return 1.0 / 0.0254;
+  double v;
+  if (ParseDouble(s, &v) && v > 0) return v;
+  throw UsageError("units must be mm, cm, m, in or a number of file units per metre, not '" + s + "'");
+}
+
+namespace {
+
+std::string Fmt(const char* f, double v) {
+  char b[64];
+  std::snprintf(b, sizeof(b), f, v);
+  return b;
+}
+
+std::string AsfFor(const std::string& amc, const ConvertOptions& opt) {
+  if (!opt.skeleton.empty()) return opt.skeleton;
+  std::filesystem::path p(amc);
+  p.replace_extension(".asf");
+  if (std::filesystem::exists(p)) return p.string();
+  throw UsageError("an AMC file needs its skeleton: --skeleton FILE.asf");
+}
+
+struct LoadedMotion {
+  Skeleton skel;
+  Motion motion;
+  double length_unit = 0;  // the ASF's multiplier when read from ASF/AMC
+};
+
+LoadedMotion LoadMotion(const std::string& in, const ConvertOptions& opt) {
+  LoadedMotion L;
+  const FileKind k = KindOfPath(in);
+  if (k == FileKind::kBvh) {
+    BvhOptions bo;
+    bo.file_units_per_metre = ParseUnitsPerMetre(opt.in_units);
+    bo.up = opt.in_up;
+    BvhFile f = ReadBvh(in, bo);
+    L.skel = std::move(f.skeleton);
+    L.motion = std::move(f.motion);
+  } else if (k == FileKind::kAmc) {
+    const AsfSkeleton asf = ReadAsf(AsfFor(in, opt));
+    AmcMotion amc = ReadAmc(in, asf);
+    amc.frame_time = 1.0 / opt.amc_fps;
+    AsfConvertOptions ao;
+    ao.up = opt.in_up;
+    ao.order = opt.order;
+    AsfAmcToMotion(asf, amc, ao, &L.skel, &L.motion);
+    L.length_unit = asf.length_unit;
+  } else {
+    throw UsageError(in + ": an ASF holds no motion; convert the AMC with --skeleton FILE.asf");
+  }
+  return L;
+}
+
+MarkerTrajectories YUp(MarkerTrajectories m) {
+  for (Eigen::Vector3d& p : m.points) p = Eigen::Vector3d(p.x(), p.z(), -p.y());
+  return m;
+}
+
+}  // namespace
+
+std::string ConvertFile(const std::string& in, const std::string& out, const ConvertOptions& opt) {
+  const FileKind ki = KindOfPath(in), ko = KindOfPath(out);
+  if (ki == FileKind::kUnknown) throw UsageError(in + ": unknown extension (bvh, amc, c3d, trc, csv)");
+  if (ko == FileKind::kUnknown) throw UsageError(out + ": unknown extension (bvh, amc, c3d, trc, csv)");
+  if (opt.up && *opt.up != 'Y' && *opt.up != 'Z') throw UsageError("--up must be Y or Z");
+  std::ostringstream sum;
+  if (IsMotionKind(ki)) {
+    if (!IsMotionKind(ko) || ko == FileKind::kAsf)
+      throw UsageError("a motion converts to .bvh or .amc (with its .asf), not " + out);
+    LoadedMotion L = LoadMotion(in, opt);
+    if (opt.order) ReorderRotations(*opt.order, &L.skel, &L.motion);
+    if (opt.fps) L.motion = ResampleMotion(L.skel, L.motion, *opt.fps);
+    if (ko == FileKind::kBvh) {
+      BvhWriteOptions wo;
+      if (!opt.units.empty()) wo.file_units_per_metre = ParseUnitsPerMetre(opt.units);
+      if (opt.up) wo.up = *opt.up;
+      if (opt.precision > 0) wo.precision = opt.precision;
+      WriteBvh(out, L.skel, L.motion, wo);
+    } else {
+      AsfConvertOptions ao;
+      if (opt.up) ao.up = *opt.up;
+      if (L.length_unit > 0) ao.length_unit = L.length_unit;
+      if (!opt.units.empty()) {
+        // Output lengths: `units` file units per metre, with a multiplier of 1.
+        ao.length_unit = 1.0;
+        ao.metres_per_unit = 1.0 / ParseUnitsPerMetre(opt.units);
+      }
+      AsfSkeleton asf;
+      AmcMotion amc;
+      MotionToAsfAmc(L.skel, L.motion, ao, &asf, &amc);
+      std::string asf_path = opt.skeleton;
+      if (asf_path.empty() || asf_path == in) {
+        std::filesystem::path p(out);
+        p.replace_extension(".asf");
+        asf_path = p.string();
+      }
+      WriteAsf(asf_path, asf);
+      WriteAmc(out, asf, amc, opt.precision > 0 ? opt.precision : 8);
+      sum << "skeleton " << asf_path << ", ";
+    }
+    sum << L.skel.num_joints() << " joints, " << L.motion.num_frames << " frames at "
+        << Fmt("%.6g", 1.0 / L.motion.frame_time) << " Hz -> " << out;
+    return sum.str();
+  }
+  if (!IsMarkerKind(ko)) throw UsageError("marker trajectories convert to .c3d, .trc or .csv, not " + out);
+  if (opt.order) throw UsageError("--order applies to motions, not marker files");
+  C3dFile c3d;
+  const bool from_c3d = ki == FileKind::kC3d;
+  if (from_c3d) c3d = ReadC3dFile(in);
+  else if (ki == FileKind::kTrc) c3d.markers = ReadTrc(in);
+  else c3d.markers = ReadMarkersCsv(in);
+  MarkerTrajectories& m = c3d.markers;
+  bool analog_dropped = false;
+  if (opt.fps) {
+    m = ResampleMarkers(m, *opt.fps);
+    analog_dropped = c3d.analog.num_channels() > 0;
+    c3d.analog = C3dAnalog();
+  }
+  if (opt.up && *opt.up == 'Y') m = YUp(m);
+  std::string units = opt.units;
+  if (units.empty()) units = (from_c3d && c3d.point_units == "m") ? "m" : "mm";
+  if (ko == FileKind::kC3d) {
+    if (units != "mm" && units != "m") throw UsageError("C3D units are mm or m");
+    C3dWriteOptions wo;
+    wo.units = units;
+    wo.descriptions = c3d.descriptions;
+    wo.analog = c3d.analog.num_channels() > 0 ? &c3d.analog : nullptr;
+    if (from_c3d) {
+      wo.residual_scale = std::abs(c3d.point_scale);
+      wo.first_frame = std::max(1, c3d.first_frame);
+    }
+    WriteC3d(out, m, wo);
+  } else if (ko == FileKind::kTrc) {
+    if (units != "mm" && units != "m" && units != "cm") throw UsageError("TRC units are mm, cm or m");
+    TrcWriteOptions wo;
+    wo.units = units;
+    if (opt.precision > 0) wo.precision = opt.precision;
+    WriteTrc(out, m, wo);
+  } else {
+    if (units != "mm" && units != "m") throw UsageError("CSV units are mm or m");
+    MarkersCsvWriteOptions wo;
+    wo.units = units;
+    if (opt.precision > 0) wo.precision = opt.precision;
+    WriteMarkersCsv(out, m, wo);
+  }
+  sum << m.num_markers() << " markers, " << m.num_frames << " frames at " << Fmt("%.6g", m.fps) << " Hz -> "
+      << out;
+  if (analog_dropped) sum << " (analog channels dropped by resampling)";
+  return sum.str();
+}
+
+namespace {
+
+void DescribeGaps(const MarkerTrajectories& m, std::ostringstream& o) {
+  long missing = 0, gaps = 0, longest = 0;
+  std::ostringstream per;
+  for (int k = 0; k < m.num_markers(); ++k) {
+    long mk = 0, gk = 0, lk = 0, run = 0;
+    for (int f = 0; f < m.num_frames; ++f) {
+      if (!m.valid(f, k)) {
+        ++mk;
+        if (run++ == 0) ++gk;
+        lk = std::max(lk, run);
+      } else {
+        run = 0;
+      }
+    }
+    missing += mk;
+    gaps += gk;
+    longest = std::max(longest, lk);
+    per << "  " << m.labels[k];
+    if (mk == m.num_frames && mk > 0) per << ": never seen\n";
+    else if (gk) per << ": " << gk << " gaps, " << mk << " missing frames, longest " << lk << "\n";
+    else per << ": complete\n";
+  }
+  o << "gaps:     " << gaps << " in " << missing << " missing samples of "
+    << long(m.num_frames) * m.num_markers() << ", longest " << longest << " frames\n";
+  o << "markers:\n" << per.str();
+}
+
+void DescribeMarkers(const MarkerTrajectories& m, std::ostringstream& o) {
+  o << "markers:  " << m.num_markers() << "\nframes:   " << m.num_frames << "\nrate:     " << Fmt("%.6g", m.fps)
+    << " Hz (" << Fmt("%.6g", m.num_frames / m.fps) << " s)\n";
+  DescribeGaps(m, o);
+}
+
+void DescribeSkeleton(const Skeleton& s, const Motion& mo, std::ostringstream& o) {
+  int ends = 0;
+  for (const Joint& j : s.joints) ends += j.end_site;
+  o << "joints:   " << s.num_joints() - ends << " (+" << ends << " end sites)\nchannels: " << s.num_channels()
+    << "\nframes:   " << mo.num_frames << "\nrate:     " << Fmt("%.6g", 1.0 / mo.frame_time) << " Hz (frame time "
+    << Fmt("%.9g", mo.frame_time) << " s, " << Fmt("%.6g", mo.num_frames * mo.frame_time) << " s)\n";
+  o << "hierarchy (file axes and units):\n";
+  std::vector<int> depth(s.joints.size(), 0);
+  for (size_t i = 0; i < s.joints.size(); ++i) {
+    const Joint& j = s.joints[i];
+    if (j.parent >= 0) depth[i] = depth[j.parent] + 1;
+    o << "  " << std::string(size_t(depth[i]) * 2, ' ') << (j.end_site ? "End Site" : j.name) << "  offset ("
+      << Fmt("%g", j.offset.x()) << ", " << Fmt("%g", j.offset.y()) << ", " << Fmt("%g", j.offset.z()) << ")";
+    if (!j.channels.empty()) {
+      o << "  ";
+      for (Channel c : j.channels) o << ' ' << ChannelName(c);
+    }
+    o << "\n";
+  }
+}
+
+}  // namespace
+
+std::string DescribeFile(const std::string& path, const std::string& skeleton) {
+  std::ostringstream o;
+  o << path << "\n";
+  switch (KindOfPath(path)) {
+    case FileKind::kBvh: {
+      BvhOptions raw;  // file axes and units: channels as the file names them
+      raw.up = 'Z';
+      raw.file_units_per_metre = 1.0;
+      const BvhFile f = ReadBvh(path, raw);
+      o << "format:   BVH\n";
+      DescribeSkeleton(f.skeleton, f.motion, o);
+      break;
+    }
+    case FileKind::kAsf:
+    case FileKind::kAmc: {
+      const bool amc = KindOfPath(path) == FileKind::kAmc;
+      ConvertOptions co;
+      co.skeleton = skeleton;
+      const std::string asf_path = amc ? AsfFor(path, co) : path;
+      const AsfSkeleton a = ReadAsf(asf_path);
+      o << "format:   Acclaim " << (amc ? "AMC (skeleton " + asf_path + ")" : "ASF") << "\nunits:    length x"
+        << Fmt("%g", a.length_unit) << ", angles in " << (a.degrees ? "degrees" : "radians") << "\nbones:    "
+        << a.bones.size() << "\nvalues:   " << a.num_values() << " per frame\n";
+      if (amc) {
+        const AmcMotion m = ReadAmc(path, a);
+        o << "frames:   " << m.num_frames << " (numbered from " << m.first_frame << "; AMC carries no rate)\n";
+      }
+      o << "root:     order";
+      for (Channel c : a.root_order) o << ' ' << ChannelName(c);
+      o << "\nbones:\n";
+      for (const AsfBone& b : a.bones) {
+        o << "  " << b.name << " (parent " << (b.parent < 0 ? std::string("root") : a.bones[b.parent].name)
+          << ") length " << Fmt("%g", b.length) << " dof";
+        if (b.dofs.empty()) o << " none";
+        for (Channel c : b.dofs) o << ' ' << (IsRotation(c) ? 'r' : 't') << char('x' + ChannelAxis(c));
+        o << "\n";
+      }
+      break;
+    }
+    case FileKind::kC3d: {
+      const C3dFile f = ReadC3dFile(path);
+      o << "format:   C3D, " << f.processor << ", " << (f.float_data ? "float" : "integer") << " data, POINT:SCALE "
+        << Fmt("%g", f.point_scale) << ", POINT:UNITS " << f.point_units << "\nfirst frame: " << f.first_frame
+        << "\n";
+      if (f.header_frames != f.markers.num_frames) o << "claimed frames: " << f.header_frames << "\n";
+      for (const std::string& w : f.warnings) o << "note:     " << w << "\n";
+      o << "analog:   " << f.analog.num_channels() << " channels";
+      if (f.analog.num_channels())
+        o << " at " << Fmt("%.6g", f.analog.rate) << " Hz (" << f.analog.samples_per_frame << " per frame)";
+      o << "\n";
+      for (int c = 0; c < f.analog.num_channels(); ++c)
+        o << "  " << f.analog.labels[c] << (f.analog.units[c].empty() ? "" : " [" + f.analog.units[c] + "]")
+          << (f.analog.descriptions[c].empty() ? "" : "  " + f.analog.descriptions[c]) << "\n";
+      DescribeMarkers(f.markers, o);
+      break;
+    }
+    case FileKind::kTrc: {
+      TrcReadInfo info;
+      const MarkerTrajectories m = ParseTrc(ReadFile(path), path, &info);
+      o << "format:   TRC, units " << info.units << "\n";
+      for (const std::string& w : info.warnings) o << "note:     " << w << "\n";
+      DescribeMarkers(m, o);
+      break;
+    }
+    case FileKind::kCsv: {
+      o << "format:   marker CSV\n";
+      DescribeMarkers(ReadMarkersCsv(path), o);
+      break;
+    }
+    default:
+      throw UsageError(path + ": unknown extension (bvh, asf, amc, c3d, trc, csv)");
+  }
+  return o.str();
+}
+
+}  // namespace mocap
