@@ -15,7 +15,8 @@ struct MarkerTrajectories {
   std::vector<std::string> labels;  // one per marker; unlabelled ones are named "*<n>"
   // num_frames x num_markers, frame-major. A gap is NaN in all three coordinates.
   std::vector<Eigen::Vector3d> points;
-  // Per sample: RMS reprojection residual in pixels (>0), 0 for a filled sample, -1 for a gap.
+  // Per sample: the residual in metres (>0; RMS distance of the point from the camera
+  // rays that made it, as C3D's residual word), 0 for a filled sample, -1 for a gap.
   std::vector<float> residual;
   // Per sample: bit c set when camera c saw the marker (C3D's camera mask, cameras 0..6;
   // kept to 32 bits here).

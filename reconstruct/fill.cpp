@@ -46,22 +46,38 @@ std::vector<Gap> FindGaps(const MarkerTrajectories& m, const FillOptions& o) {
   return gaps;
 }
 
+// A cubic fitted by least squares to up to four samples on each side of the gap (one
+// sample's velocity is at the mercy of noise and of kinks), then shifted linearly so
+// that it meets the bounding samples exactly.
 void SplineFill(MarkerTrajectories* m, const Gap& g) {
+  constexpr int kSide = 4;
   const int a = g.first - 1, b = g.last + 1;
-  const Eigen::Vector3d pa = m->at(a, g.marker), pb = m->at(b, g.marker);
-  // Velocities per frame at a and b.
-  Eigen::Vector3d va = Eigen::Vector3d::Zero(), vb = Eigen::Vector3d::Zero();
-  if (a - 1 >= 0 && m->valid(a - 1, g.marker)) va = pa - m->at(a - 1, g.marker);
-  else va = (pb - pa) / (b - a);
-  if (b + 1 < m->num_frames && m->valid(b + 1, g.marker)) vb = m->at(b + 1, g.marker) - pb;
-  else vb = (pb - pa) / (b - a);
-  const double T = b - a;
+  std::vector<int> fr;
+  for (int f = a; f > a - kSide && f >= 0 && m->valid(f, g.marker); --f) fr.push_back(f);
+  const int left = static_cast<int>(fr.size());
+  for (int f = b; f < b + kSide && f < m->num_frames && m->valid(f, g.marker); ++f) fr.push_back(f);
+  const int right = static_cast<int>(fr.size()) - left;
+  const double mid = 0.5 * (a + b), half = std::max(1.0, 0.5 * (b - a + 2 * kSide));
+  const int degree = (left >= 2 && right >= 2) ? 3 : 1;
+  Eigen::MatrixXd A(fr.size(), degree + 1);
+  Eigen::MatrixXd Y(fr.size(), 3);
+  for (size_t i = 0; i < fr.size(); ++i) {
+    const double t = (fr[i] - mid) / half;
+    for (int d = 0; d <= degree; ++d) A(i, d) = std::pow(t, d);
+    Y.row(i) = m->at(fr[i], g.marker).transpose();
+  }
+  const Eigen::MatrixXd C = A.colPivHouseholderQr().solve(Y);
+  auto curve = [&](double f) -> Eigen::Vector3d {
+    const double t = (f - mid) / half;
+    Eigen::RowVector3d v = Eigen::RowVector3d::Zero();
+    for (int d = 0; d <= degree; ++d) v += std::pow(t, d) * C.row(d);
+    return v.transpose();
+  };
+  const Eigen::Vector3d ea = m->at(a, g.marker) - curve(a), eb = m->at(b, g.marker) - curve(b);
   for (int f = g.first; f <= g.last; ++f) {
-    const double s = (f - a) / T, s2 = s * s, s3 = s2 * s;
-    const double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s, h01 = -2 * s3 + 3 * s2,
-                 h11 = s3 - s2;
+    const double s = double(f - a) / (b - a);
     const size_t i = m->index(f, g.marker);
-    m->points[i] = h00 * pa + h10 * T * va + h01 * pb + h11 * T * vb;
+    m->points[i] = curve(f) + (1 - s) * ea + s * eb;
     m->residual[i] = 0.0f;
   }
 }

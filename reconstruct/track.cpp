@@ -68,7 +68,7 @@ std::vector<Track> TrackPoints(const std::vector<std::vector<Point3D>>& frames,
       }
       const Point3D& P = pts[c.p];
       T.pos.push_back(P.position);
-      T.residual.push_back(static_cast<float>(P.residual_px));
+      T.residual.push_back(static_cast<float>(P.residual_m));
       T.cameras.push_back(P.cameras);
       A.v = (P.position - A.p) / (f - A.last);
       A.has_v = true;
@@ -80,7 +80,7 @@ std::vector<Track> TrackPoints(const std::vector<std::vector<Point3D>>& frames,
       Track T;
       T.start = f;
       T.pos.push_back(pts[p].position);
-      T.residual.push_back(static_cast<float>(pts[p].residual_px));
+      T.residual.push_back(static_cast<float>(pts[p].residual_m));
       T.cameras.push_back(pts[p].cameras);
       active.push_back({static_cast<int>(tracks.size()), f, pts[p].position, Eigen::Vector3d::Zero(), false});
       tracks.push_back(std::move(T));

@@ -17,7 +17,7 @@ struct TrackOptions {
 struct Track {
   int start = 0;                       // first frame
   std::vector<Eigen::Vector3d> pos;    // one per frame from start; NaN in gaps
-  std::vector<float> residual;         // px, -1 in gaps
+  std::vector<float> residual;         // metres from the rays, -1 in gaps
   std::vector<uint32_t> cameras;
   int label = -1;                      // marker-set index once labelled
   int end() const { return start + static_cast<int>(pos.size()); }  // one past the last frame

@@ -209,6 +209,12 @@ std::vector<Point3D> CorrespondFrame(const Rig& rig, const std::vector<std::vect
     Point3D p;
     p.position = h.X;
     p.residual_px = h.residual;
+    double rsq = 0;
+    for (const Observation* x : h.obs) {
+      const Eigen::Vector3d v = h.X - x->origin;
+      rsq += (v - v.dot(x->dir) * x->dir).squaredNorm();
+    }
+    p.residual_m = std::sqrt(rsq / h.obs.size());
     p.rays = static_cast<int>(h.obs.size());
     for (const Observation* x : h.obs) {
       used[x->camera][x->index] = 1;

@@ -36,7 +36,8 @@ struct CorrespondOptions {
 
 struct Point3D {
   Eigen::Vector3d position{0, 0, 0};
-  double residual_px = 0;  // RMS reprojection error
+  double residual_px = 0;  // RMS reprojection error, pixels
+  double residual_m = 0;   // RMS distance from the rays, metres
   uint32_t cameras = 0;    // bit c: camera c saw it
   int rays = 0;
 };

@@ -73,7 +73,7 @@ Runner SetupEval(CLI::App* app) {
   auto a = std::make_shared<EvalArgs>();
   app->add_option("session", a->session, "synthetic session folder (with truth/)")->required();
   app->add_option("--detections", a->detections, "2D detections CSV (default: the session's)");
-  app->add_option("--markers", a->markers, "3D marker trajectories (.trc)");
+  app->add_option("--markers", a->markers, "3D marker trajectories (.c3d, .trc or .csv)");
   app->add_option("--motion", a->motion, "solved motion (.bvh)");
   app->add_option("--report", a->report, "write the figures as JSON");
   return [a] {

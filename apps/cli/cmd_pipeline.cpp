@@ -118,7 +118,7 @@ Runner SetupReconstruct(CLI::App* app) {
   auto a = std::make_shared<ReconArgs>();
   app->add_option("session", a->session, "session folder")->required();
   app->add_option("--rig", a->rig, "calibration (rig.json); default: the session's")->capture_default_str();
-  app->add_option("--out", a->out, "marker trajectories to write (.trc)")->required();
+  app->add_option("--out", a->out, "marker trajectories to write (.c3d, .trc or .csv)")->required();
   app->add_option("--markerset", a->markerset, "cmu-41 (built in) or a marker set file (.json)");
   app->add_option("--max-ray-distance", a->o.correspond.max_ray_distance, "metres")->capture_default_str();
   app->add_option("--max-reprojection", a->o.correspond.max_reprojection, "pixels")->capture_default_str();
@@ -182,7 +182,7 @@ struct SolveArgs {
 
 Runner SetupSolve(CLI::App* app) {
   auto a = std::make_shared<SolveArgs>();
-  app->add_option("markers", a->in, "labelled marker trajectories (.trc)")->required();
+  app->add_option("markers", a->in, "labelled marker trajectories (.c3d, .trc or .csv)")->required();
   app->add_option("--out", a->out, "motion to write (.bvh)")->required();
   app->add_option("--skeleton", a->skeleton, "skeleton (.bvh); default: the built-in one");
   app->add_option("--markerset", a->markerset, "marker set (.json); default: cmu-41");

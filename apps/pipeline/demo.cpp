@@ -9,6 +9,8 @@
 #include "apps/pipeline/evaluate.h"
 #include "core/error.h"
 #include "formats/bvh.h"
+#include "formats/c3d.h"
+#include "formats/markers_csv.h"
 #include "formats/session.h"
 #include "formats/trc.h"
 
@@ -33,14 +35,18 @@ std::string Ext(const std::string& p) {
 
 void WriteMarkers(const std::string& path, const MarkerTrajectories& m) {
   const std::string e = Ext(path);
+  if (e == ".c3d") return WriteC3d(path, m);
   if (e == ".trc") return WriteTrc(path, m);
-  throw Error(path + ": unsupported marker file type '" + e + "' (.trc)");
+  if (e == ".csv") return WriteMarkersCsv(path, m);
+  throw Error(path + ": unsupported marker file type '" + e + "' (.c3d, .trc or .csv)");
 }
 
 MarkerTrajectories ReadMarkers(const std::string& path) {
   const std::string e = Ext(path);
+  if (e == ".c3d") return ReadC3d(path);
   if (e == ".trc") return ReadTrc(path);
-  throw Error(path + ": unsupported marker file type '" + e + "' (.trc)");
+  if (e == ".csv") return ReadMarkersCsv(path);
+  throw Error(path + ": unsupported marker file type '" + e + "' (.c3d, .trc or .csv)");
 }
 
 Detections DetectSynthetic(const synth::SynthTruth& t, const synth::RenderOptions& render,
@@ -77,7 +83,7 @@ DemoResult RunDemo(const DemoOptions& o, const StageProgress& progress) {
   Report& rep = r.report;
   fs::create_directories(o.out_dir);
   r.session_dir = (fs::path(o.out_dir) / "session").string();
-  r.markers_path = (fs::path(o.out_dir) / "markers.trc").string();
+  r.markers_path = (fs::path(o.out_dir) / "markers.c3d").string();
   r.motion_path = (fs::path(o.out_dir) / "motion.bvh").string();
 
   // 1. Synthesize the session and its truth.
@@ -123,6 +129,8 @@ DemoResult RunDemo(const DemoOptions& o, const StageProgress& progress) {
   rep.Add("label", "trajectories labelled at the T-pose", rs.label.labelled_tracks, "count");
   rep.Add("label", "trajectories labelled later", rs.label.relabelled_tracks, "count");
   rep.Add("label", "unlabelled trajectories kept", rs.label.unlabelled_tracks, "count");
+  rep.Add("fill", "gaps filled", rs.fill.gaps_filled, "count");
+  rep.Add("fill", "gaps left open", rs.fill.left_open, "count");
   EvaluateMotion(truth, truth.skeleton, motion, &rep);
   rep.Add("solve", "marker residual RMS", 1000 * is.rms_residual_m, "mm");
   const double frames = truth.motion.num_frames, cams = truth.rig.size();
@@ -132,6 +140,7 @@ DemoResult RunDemo(const DemoOptions& o, const StageProgress& progress) {
   rep.Add("time", "detect per frame", 1000 * detect_s / (frames * cams), "ms");
   rep.Add("time", "correspond + triangulate", rs.seconds_correspond, "s");
   rep.Add("time", "track + label", rs.seconds_track + rs.seconds_label, "s");
+  rep.Add("time", "fill + filter", rs.seconds_fill, "s");
   rep.Add("time", "solve", is.seconds, "s");
   rep.extra()["session"] = r.session_dir;
   rep.extra()["markers"] = r.markers_path;

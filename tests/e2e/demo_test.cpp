@@ -9,7 +9,7 @@
 
 #include "apps/pipeline/demo.h"
 #include "formats/bvh.h"
-#include "formats/trc.h"
+#include "formats/c3d.h"
 #include "test_util.h"
 
 namespace mocap {
@@ -43,7 +43,7 @@ TEST(Demo, ShortWalkMeetsTheFigures) {
   EXPECT_GE(Fig(rep, "label", "labelled samples correct"), kMinLabelledCorrectPct);
   EXPECT_LT(Fig(rep, "solve", "joint-angle error RMS"), kMaxJointAngleDeg);
   // The outputs read back.
-  const MarkerTrajectories m = ReadTrc(r.markers_path);
+  const MarkerTrajectories m = ReadC3d(r.markers_path);
   EXPECT_EQ(m.num_frames, 240);
   EXPECT_GE(m.num_markers(), 41);
   const BvhFile b = ReadBvh(r.motion_path);
@@ -116,9 +116,9 @@ TEST(Cli, SynthDetectReconstructSolveEval) {
   ASSERT_EQ(Cli("synth walk --out " + s + " --seconds 0.6").status, 0);
   EXPECT_TRUE(fs::exists(fs::path(s) / "frames/cam0/000000.png"));
   ASSERT_EQ(Cli("detect " + s).status, 0);
-  ASSERT_EQ(Cli("reconstruct " + s + " --out " + dir / "m.trc").status, 0);
-  ASSERT_EQ(Cli("solve " + dir / "m.trc" + " --out " + dir / "m.bvh").status, 0);
-  const CliRun e = Cli("eval " + s + " --markers " + dir / "m.trc" + " --motion " + dir / "m.bvh" +
+  ASSERT_EQ(Cli("reconstruct " + s + " --out " + dir / "m.c3d").status, 0);
+  ASSERT_EQ(Cli("solve " + dir / "m.c3d" + " --out " + dir / "m.bvh").status, 0);
+  const CliRun e = Cli("eval " + s + " --markers " + dir / "m.c3d" + " --motion " + dir / "m.bvh" +
                     " --report " + dir / "eval.json");
   ASSERT_EQ(e.status, 0) << e.err;
   EXPECT_NE(e.out.find("3D error RMS"), std::string::npos);
