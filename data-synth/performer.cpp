@@ -1,8 +1,9 @@
-// Procedural performances. The walk is a sinusoidal gait with the pelvis lowered each
-// frame so that the lowest point of either sole touches the floor; the range of motion
+// Procedural performances. The walk is a sinusoidal gait with the pelvis height set so
+// that the soles stay on (never below) the floor, smoothly; the range of motion
 // holds a T-pose and then moves each joint through its range, one axis at a time.
 #include "data-synth/performer.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -136,6 +137,7 @@ Motion MakePerformance(const Skeleton& s, const PerformanceOptions& o) {
   m.Resize(frames, s.num_channels());
   const double ground = BuiltinStandingRootHeight();
   double path = start_angle;  // angle along the circle
+  std::vector<double> lift(frames);
   double phase = 0;
   for (int f = 0; f < frames; ++f) {
     const double t = f / o.fps;
@@ -165,9 +167,29 @@ Motion MakePerformance(const Skeleton& s, const PerformanceOptions& o) {
       }
     }
     P.Set("Hips", Channel::kZpos, ground);
-    const double lo = LowestSole(s, v);
-    P.Set("Hips", Channel::kZpos, ground - lo);
+    lift[f] = -LowestSole(s, v);
   }
+  // Setting the pelvis so that the lowest sole point touches the floor makes its height
+  // kink wherever the lowest point changes (heel to toe, foot to foot). Real motion is
+  // smooth: smooth the height (Gaussian, sigma 4 frames at 120 fps) and raise the whole
+  // take by the largest remaining penetration, so no foot goes below the floor.
+  const double sigma = 4.0 * o.fps / 120.0;
+  const int half = static_cast<int>(std::ceil(3 * sigma));
+  std::vector<double> smooth(frames);
+  for (int f = 0; f < frames; ++f) {
+    double acc = 0, wsum = 0;
+    for (int d = -half; d <= half; ++d) {
+      const int g = std::clamp(f + d, 0, frames - 1);
+      const double w = std::exp(-0.5 * d * d / (sigma * sigma));
+      acc += w * lift[g];
+      wsum += w;
+    }
+    smooth[f] = acc / wsum;
+  }
+  double deficit = 0;
+  for (int f = 0; f < frames; ++f) deficit = std::max(deficit, lift[f] - smooth[f]);
+  const int zc = s.joints[0].first_channel + 2;  // Hips Zposition
+  for (int f = 0; f < frames; ++f) m.frame(f)[zc] = ground + smooth[f] + deficit;
   return m;
 }
 

@@ -25,7 +25,8 @@ struct PerformanceOptions {
   bool IsValid(std::string* error) const;
 };
 
-// A motion of BuiltinSkeleton(). Its feet stand on the floor (z = 0) throughout.
+// A motion of BuiltinSkeleton(). Its feet never go below the floor (z = 0), and the
+// lowest sole point stays within a few millimetres of it.
 Motion MakePerformance(const Skeleton& skel, const PerformanceOptions& opt);
 
 // World positions of every marker of `ms` for one frame of `motion`.

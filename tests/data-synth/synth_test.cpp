@@ -14,7 +14,8 @@
 namespace mocap::synth {
 namespace {
 
-constexpr double kFloorTol = 1e-9;       // metres: the lowest sole point is on the floor
+constexpr double kFloorTol = 1e-9;       // metres: no sole point below the floor
+constexpr double kMaxHover = 0.006;      // metres: the lowest sole point stays this close to it
 constexpr double kCentroidTol = 0.03;    // px: noise-free light centroid vs projection
 
 TEST(StudioRig, DefaultLayout) {
@@ -62,6 +63,7 @@ TEST(Performer, WalkStandsOnTheFloorAndMoves) {
       for (const Eigen::Vector3d& p : {Eigen::Vector3d(-0.05, 0, -0.08), Eigen::Vector3d(0.17, 0, -0.08)})
         lo = std::min(lo, (T[s.Find(foot)] * p).z());
     EXPECT_GT(lo, -kFloorTol);
+    EXPECT_LT(lo, kMaxHover);
     const Eigen::Vector3d root = T[0].translation();
     if (f > 0) travelled += (root - prev).head<2>().norm();
     prev = root;
