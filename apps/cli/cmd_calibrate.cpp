@@ -1,0 +1,306 @@
+// `mocap calibrate intrinsics|rig|floor`: parse options, read the inputs, call the
+// calibrate library, write rig.json (atomically), print the quality figures and write
+// them with --report.
+#include <chrono>
+#include <ctime>
+#include <filesystem>
+
+#include "apps/cli/command.h"
+#include "apps/cli/options.h"
+#include "calibrate/floor.h"
+#include "calibrate/geometry.h"
+#include "calibrate/intrinsics.h"
+#include "calibrate/quality.h"
+#include "calibrate/target.h"
+#include "calibrate/wand.h"
+#include "core/rotation.h"
+#include "formats/image_io.h"
+#include "formats/rig_json.h"
+#include "formats/session.h"
+
+namespace mocap::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string NowIso() {
+  const std::time_t t = std::time(nullptr);
+  char buf[64];
+  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+// A session's cameras with intrinsics from `file` (matched by name).
+Rig SessionRig(const SessionInfo& info, const std::string& file) {
+  const Rig src = ReadRigJson(file).rig;
+  Rig rig;
+  for (const std::string& name : info.cameras) {
+    const int i = src.Find(name);
+    if (i < 0) throw Error(file + ": no intrinsics for camera '" + name + "' of the session");
+    rig.cameras.push_back(src.cameras[i]);
+  }
+  return rig;
+}
+
+Detections SessionDetections(const std::string& session, const SessionInfo& info) {
+  const std::string path = (fs::path(session) / "detections.csv").string();
+  if (!fs::is_regular_file(path))
+    throw Error(path + ": not found (run `mocap detect " + session + "` first)");
+  return ReadDetectionsCsv(path, info);
+}
+
+// Accuracy against a synthetic session's truth, when there is one.
+void CompareWithTruth(const std::string& session, const Rig& rig, bool with_scale, Report* r) {
+  const std::string truth = (fs::path(session) / "truth" / "rig.json").string();
+  if (!fs::is_regular_file(truth)) return;
+  const Rig t = ReadRigJson(truth).rig;
+  if (t.size() != rig.size()) return;
+  const calib::RigComparison c = calib::CompareRigs(rig, t, with_scale);
+  r->Add("truth", "camera centre error max", 1000 * c.max_centre_error_m, "mm");
+  r->Add("truth", "camera centre error rms", 1000 * c.rms_centre_error_m, "mm");
+  r->Add("truth", "orientation error max", Rad2Deg(c.max_angle_error_rad), "deg");
+}
+
+// ---------------------------------------------------------------- intrinsics
+
+struct IntrinsicsArgs {
+  std::vector<std::string> images;
+  std::string target, out, report, model = "pinhole-radtan", name = "cam0";
+  calib::IntrinsicsOptions opt;
+};
+
+Runner SetupIntrinsics(CLI::App* app) {
+  auto a = std::make_shared<IntrinsicsArgs>();
+  app->add_option("--images", a->images, "board images (PNG, PGM, JPEG)")->required();
+  app->add_option("--target", a->target, "chessboard:COLSxROWS:SQUARE, charuco:..., aprilgrid:...")->required();
+  app->add_option("--out", a->out, "camera file to write (rig.json with one camera, no pose)")->required();
+  app->add_option("--model", a->model, "pinhole-radtan or fisheye-kb");
+  app->add_option("--name", a->name, "camera name in the file");
+  app->add_option("--report", a->report, "write the quality figures as JSON");
+  app->add_option("--drop-view-px", a->opt.outlier_view_min_px,
+                  "drop views whose RMS exceeds this and 3x the median (default 2)");
+  app->add_flag("--fix-k3", a->opt.fix_k3, "hold k3 at zero");
+  return [a] {
+    const calib::TargetSpec spec = calib::TargetSpec::Parse(a->target);
+    if (!ParseLensModel(a->model, &a->opt.model)) throw UsageError("--model: unknown lens model '" + a->model + "'");
+    Validate(a->opt, "intrinsics");
+    RequireOutput(a->out);
+    std::vector<calib::BoardView> views;
+    int w = 0, h = 0;
+    Progress prog("detecting", static_cast<long>(a->images.size()));
+    for (size_t i = 0; i < a->images.size(); ++i) {
+      RequireFile(a->images[i], "image");
+      const Image img = ReadImage(a->images[i]);
+      if (i == 0) w = img.width, h = img.height;
+      calib::BoardView v;
+      calib::DetectTarget(img, spec, &v);
+      v.name = a->images[i];
+      views.push_back(v);
+      prog.Update(static_cast<long>(i + 1));
+    }
+    prog.Done();
+    const calib::IntrinsicsSummary s = calib::CalibrateIntrinsics(views, spec, w, h, a->opt);
+    Rig rig;
+    Camera cam;
+    cam.name = a->name;
+    cam.intrinsics = s.intrinsics;
+    cam.has_pose = false;
+    rig.cameras.push_back(cam);
+    nlohmann::json q = {{"method", "intrinsics"}, {"target", a->target}, {"time", NowIso()},
+                        {"rms_px", s.rms_px}, {"views_used", s.views_used}, {"points_used", s.points_used},
+                        {"std_fx_fy_cx_cy", s.std_fxfycxcy}, {"std_dist", s.std_dist}, {"coverage", s.coverage}};
+    WriteRigJson(a->out, rig, {{"calibration", q}});
+    Report r;
+    r.Add("intrinsics", "rms", s.rms_px, "px");
+    r.Add("intrinsics", "views used", s.views_used, "");
+    r.Add("intrinsics", "fx", s.intrinsics.fx, "px");
+    r.Add("intrinsics", "fy", s.intrinsics.fy, "px");
+    r.Add("intrinsics", "cx", s.intrinsics.cx, "px");
+    r.Add("intrinsics", "cy", s.intrinsics.cy, "px");
+    r.Add("intrinsics", "sd fx", s.std_fxfycxcy[0], "px");
+    r.Add("intrinsics", "sd fy", s.std_fxfycxcy[1], "px");
+    r.Add("intrinsics", "sd cx", s.std_fxfycxcy[2], "px");
+    r.Add("intrinsics", "sd cy", s.std_fxfycxcy[3], "px");
+    r.Add("intrinsics", "coverage", 100 * s.coverage, "%");
+    nlohmann::json jv = nlohmann::json::array();
+    for (const auto& v : s.views) {
+      jv.push_back({{"image", v.name}, {"points", v.points}, {"rms_px", v.rms_px}, {"used", v.used}, {"reason", v.reason}});
+      if (!v.used) std::fprintf(stderr, "dropped %s: %s\n", v.name.c_str(), v.reason.c_str());
+    }
+    r.extra()["views"] = jv;
+    r.extra()["dist"] = std::vector<double>(s.intrinsics.dist.begin(), s.intrinsics.dist.begin() + s.intrinsics.NumDist());
+    r.extra()["warnings"] = s.warnings;
+    for (const auto& w : s.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+    EmitReport(r, a->report);
+    return 0;
+  };
+}
+
+// ---------------------------------------------------------------- rig
+
+struct RigArgs {
+  std::string session, wand, target, intrinsics, init, out, report, plots;
+  calib::WandOptions opt;
+};
+
+Runner SetupRig(CLI::App* app) {
+  auto a = std::make_shared<RigArgs>();
+  app->add_option("session", a->session, "session folder with detections.csv")->required();
+  app->add_option("--wand", a->wand, "wand spacings in metres from one end: 0.5 | 0.2,0.3 | 0 (one LED)");
+  app->add_option("--target", a->target, "board seen by several cameras (chessboard:..., charuco:..., aprilgrid:...)");
+  app->add_option("--intrinsics", a->intrinsics,
+                  "rig.json giving each camera's intrinsics by name (default: SESSION/intrinsics.json or SESSION/rig.json)");
+  app->add_option("--init", a->init, "refine this existing calibration from the new wave (a bumped camera is re-posed)");
+  app->add_option("--out", a->out, "rig.json to write")->required();
+  app->add_option("--report", a->report, "write the quality figures as JSON");
+  app->add_option("--plots", a->plots, "folder for a residual plot per camera (PNG)");
+  app->add_flag("--refine-intrinsics", a->opt.refine_intrinsics, "also adjust fx, fy, cx, cy, k1, k2");
+  app->add_option("--threads", a->opt.threads, "solver threads");
+  return [a] {
+    if (a->wand.empty() == a->target.empty()) throw UsageError("give one of --wand SPACINGS or --target SPEC");
+    RequireDir(a->session, "session");
+    RequireOutput(a->out);
+    if (!a->target.empty()) {
+      calib::TargetSpec::Parse(a->target);
+      throw Error("calibrate rig --target: rig calibration from board views is not available yet; "
+                  "calibrate each camera with `mocap calibrate intrinsics` and the rig with a wand wave");
+    }
+    a->opt.wand = calib::WandSpec::Parse(a->wand);
+    Validate(a->opt, "calibrate rig");
+    const SessionInfo info = ReadSessionInfo(a->session);
+    std::string intr = a->intrinsics;
+    if (!a->init.empty()) intr = a->init;
+    if (intr.empty()) {
+      for (const char* n : {"intrinsics.json", "rig.json"})
+        if (fs::is_regular_file(fs::path(a->session) / n)) {
+          intr = (fs::path(a->session) / n).string();
+          break;
+        }
+      if (intr.empty())
+        throw Error(a->session + ": no intrinsics (give --intrinsics RIG.json, or put intrinsics.json in the session)");
+    }
+    RequireFile(intr, "intrinsics");
+    Rig rig = SessionRig(info, intr);
+    a->opt.refine_existing = !a->init.empty();
+    const Detections det = SessionDetections(a->session, info);
+    const calib::WandSummary s = calib::CalibrateRigFromWand(det, a->opt, &rig);
+    // Quality figures, in rig.json and in the report.
+    nlohmann::json cams = nlohmann::json::array();
+    Report r;
+    r.Add("calibrate", "rms", s.rms_px, "px");
+    r.Add("calibrate", "initial rms", s.initial_rms_px, "px");
+    r.Add("calibrate", "frames used", s.frames_used, "");
+    if (a->opt.wand.NumMarkers() >= 2) {
+      r.Add("calibrate", "wand length mean", s.wand_length_mean_mm, "mm", std::to_string(1000 * a->opt.wand.Length()));
+      r.Add("calibrate", "wand length sd", s.wand_length_std_mm, "mm");
+      r.Add("calibrate", "wand length sd from noise", s.wand_length_noise_std_mm, "mm");
+    }
+    r.Add("calibrate", "seconds", s.seconds, "s");
+    r.Add("calibrate", "bundle adjustment seconds", s.bundle_seconds, "s");
+    for (const auto& q : s.cameras) {
+      r.Add("camera " + q.name, "rms", q.rms_px, "px");
+      r.Add("camera " + q.name, "ray residual", q.ray_residual_mm, "mm");
+      r.Add("camera " + q.name, "points", q.points, "");
+      cams.push_back({{"name", q.name}, {"rms_px", q.rms_px}, {"ray_residual_mm", q.ray_residual_mm},
+                      {"points", q.points}, {"views", q.views}, {"outliers", q.outliers},
+                      {"coverage", q.coverage}, {"warning", q.warning}});
+    }
+    CompareWithTruth(a->session, rig, a->opt.wand.NumMarkers() == 1, &r);
+    nlohmann::json quality = {{"method", a->init.empty() ? "wand" : "wand-refine"},
+                              {"time", NowIso()},
+                              {"wand_spacings", a->opt.wand.spacings},
+                              {"rms_px", s.rms_px},
+                              {"frames_used", s.frames_used},
+                              {"wand_length_mean_mm", s.wand_length_mean_mm},
+                              {"wand_length_sd_mm", s.wand_length_std_mm},
+                              {"cameras", cams},
+                              {"warnings", s.warnings}};
+    WriteRigJson(a->out, rig, {{"calibration", quality}});
+    if (!a->plots.empty()) {
+      fs::create_directories(a->plots);
+      for (int c = 0; c < rig.size(); ++c)
+        calib::WriteResidualPlot((fs::path(a->plots) / (rig.cameras[c].name + "_residuals.png")).string(),
+                                 rig.cameras[c], c, s.residuals);
+    }
+    r.extra()["cameras"] = cams;
+    r.extra()["warnings"] = s.warnings;
+    r.extra()["solver"] = s.message;
+    for (const auto& w : s.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+    EmitReport(r, a->report);
+    return 0;
+  };
+}
+
+// ---------------------------------------------------------------- floor
+
+struct FloorArgs {
+  std::string session, rig, out, report, lframe = "cs200";
+  bool floor_markers = false;
+  calib::FloorOptions opt;
+};
+
+Runner SetupFloor(CLI::App* app) {
+  auto a = std::make_shared<FloorArgs>();
+  app->add_option("session", a->session, "session of the static L-frame (or floor markers)")->required();
+  app->add_option("--rig", a->rig, "the calibrated rig")->required();
+  app->add_option("--out", a->out, "rig.json to write (may be the same file)")->required();
+  app->add_option("--lframe", a->lframe, "cs200, lframe4 or x,y,z;x,y,z;x,y,z (see docs/calibration.md)");
+  app->add_flag("--floor-markers", a->floor_markers, "markers resting on the floor: level the floor only");
+  app->add_flag("--scale", a->opt.with_scale, "also set the rig's scale from the L-frame (one-LED rigs)");
+  app->add_option("--report", a->report, "write the quality figures as JSON");
+  return [a] {
+    RequireDir(a->session, "session");
+    RequireFile(a->rig, "rig");
+    RequireOutput(a->out);
+    a->opt.layout = calib::LFrameLayout::Parse(a->lframe);
+    Validate(a->opt, "calibrate floor");
+    const SessionInfo info = ReadSessionInfo(a->session);
+    RigFile rf = ReadRigJson(a->rig);
+    Rig rig;
+    for (const std::string& name : info.cameras) {
+      const int i = rf.rig.Find(name);
+      if (i < 0) throw Error(a->rig + ": no camera '" + name + "' of the session");
+      if (!rf.rig.cameras[i].has_pose) throw Error(a->rig + ": camera '" + name + "' has no pose");
+      rig.cameras.push_back(rf.rig.cameras[i]);
+    }
+    const Detections det = SessionDetections(a->session, info);
+    const calib::FloorSummary s =
+        a->floor_markers ? calib::SetFloorFromMarkers(det, a->opt, &rig) : calib::SetFloorFromLFrame(det, a->opt, &rig);
+    // Cameras of the rig file that the session does not list move with the others.
+    Rig all = rf.rig;
+    calib::TransformRig(s.new_from_old, &all);
+    for (const Camera& c : rig.cameras) all.cameras[all.Find(c.name)] = c;
+    nlohmann::json extra = rf.extra;
+    extra["floor"] = {{"method", s.method}, {"layout", a->floor_markers ? "floor-markers" : a->opt.layout.name},
+                      {"fit_rms_mm", s.fit_rms_mm}, {"scale", s.scale}, {"time", NowIso()}};
+    WriteRigJson(a->out, all, extra);
+    Report r;
+    r.Add("floor", "fit rms", s.fit_rms_mm, "mm");
+    r.Add("floor", "markers found", static_cast<double>(s.points.size()), "");
+    r.Add("floor", "cameras", s.cameras, "");
+    if (a->opt.with_scale) r.Add("floor", "scale", s.scale, "");
+    // The floor fixes the world frame itself: compare without any alignment.
+    const std::string truth = (fs::path(a->session) / "truth" / "rig.json").string();
+    if (fs::is_regular_file(truth)) {
+      const Rig t = ReadRigJson(truth).rig;
+      double centre = 0, angle = 0;
+      for (const Camera& c : rig.cameras) {
+        const int i = t.Find(c.name);
+        if (i < 0) continue;
+        centre = std::max(centre, (c.pose.CentreInWorld() - t.cameras[i].pose.CentreInWorld()).norm());
+        angle = std::max(angle, RotationAngle(c.pose.R(), t.cameras[i].pose.R()));
+      }
+      r.Add("truth", "camera centre error max", 1000 * centre, "mm");
+      r.Add("truth", "orientation error max", Rad2Deg(angle), "deg");
+    }
+    EmitReport(r, a->report);
+    return 0;
+  };
+}
+
+Registrar intrinsics("calibrate", "intrinsics", "one camera's intrinsics from board images", SetupIntrinsics);
+Registrar rig("calibrate", "rig", "all cameras' poses from a wand wave (or board views)", SetupRig);
+Registrar floor("calibrate", "floor", "origin, axes and floor from an L-frame or floor markers", SetupFloor);
+
+}  // namespace
+}  // namespace mocap::cli

@@ -1,0 +1,240 @@
+// L-frame and floor-plane world frames.
+#include "calibrate/floor.h"
+
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+
+#include "core/error.h"
+
+namespace mocap::calib {
+
+LFrameLayout LFrameLayout::Parse(const std::string& text) {
+  LFrameLayout l;
+  l.name = text;
+  constexpr double h = 0.010;
+  if (text == "cs200") {
+    l.markers = {{0, 0, h}, {0, 0.20, h}, {0.15, 0, h}};
+  } else if (text == "lframe4") {
+    l.markers = {{0, 0, h}, {0.20, 0, h}, {0.50, 0, h}, {0, 0.30, h}};
+  } else {
+    l.name = "custom";
+    std::stringstream ss(text);
+    std::string item;
+    while (std::getline(ss, item, ';')) {
+      Eigen::Vector3d p;
+      char c1, c2;
+      std::stringstream is(item);
+      if (!(is >> p.x() >> c1 >> p.y() >> c2 >> p.z()) || c1 != ',' || c2 != ',')
+        throw UsageError("L-frame '" + text + "': expected cs200, lframe4 or x,y,z;x,y,z;x,y,z");
+      l.markers.push_back(p);
+    }
+    if (l.markers.size() < 3) throw UsageError("L-frame '" + text + "': needs at least 3 markers");
+  }
+  return l;
+}
+
+bool FloorOptions::IsValid(std::string* e) const {
+  if (layout.markers.size() < 3) return *e = "the L-frame needs 3 or more markers", false;
+  if (!(match_tol_m > 0)) return *e = "match_tol_m must be positive", false;
+  if (!(cluster_px > 0 && max_reproj_px > 0)) return *e = "pixel tolerances must be positive", false;
+  return true;
+}
+
+namespace {
+
+// Static points of one camera: detections clustered over frames, kept when present in
+// at least half of the frames, at their median position.
+std::vector<Eigen::Vector2d> StaticPoints(const Detections& det, int cam, double tol) {
+  struct Cluster {
+    std::vector<double> x, y;
+    Eigen::Vector2d c;
+  };
+  std::vector<Cluster> cl;
+  for (const auto& frame : det.frames)
+    for (const Centroid& p : frame[cam]) {
+      const Eigen::Vector2d q(p.x, p.y);
+      Cluster* best = nullptr;
+      for (Cluster& c : cl)
+        if ((c.c - q).norm() < tol) best = &c;
+      if (!best) {
+        cl.push_back({{}, {}, q});
+        best = &cl.back();
+      }
+      best->x.push_back(q.x());
+      best->y.push_back(q.y());
+    }
+  std::vector<Eigen::Vector2d> out;
+  for (Cluster& c : cl) {
+    if (static_cast<int>(c.x.size()) * 2 < det.num_frames()) continue;
+    // The mean of the detections near the median: as efficient as the mean, as robust
+    // as the median.
+    std::vector<double> sx = c.x, sy = c.y;
+    std::nth_element(sx.begin(), sx.begin() + sx.size() / 2, sx.end());
+    std::nth_element(sy.begin(), sy.begin() + sy.size() / 2, sy.end());
+    const Eigen::Vector2d med(sx[sx.size() / 2], sy[sy.size() / 2]);
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+    int n = 0;
+    for (size_t i = 0; i < c.x.size(); ++i)
+      if ((Eigen::Vector2d(c.x[i], c.y[i]) - med).norm() < 0.5 * tol) sum += Eigen::Vector2d(c.x[i], c.y[i]), ++n;
+    out.push_back(n ? Eigen::Vector2d(sum / n) : med);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector3d> TriangulateStaticMarkers(const Detections& det, const Rig& rig,
+                                                      const FloorOptions& opt, int* cameras_used) {
+  const int C = rig.size();
+  std::vector<std::vector<Eigen::Vector2d>> pts(C);
+  int used = 0;
+  for (int c = 0; c < C; ++c) {
+    pts[c] = StaticPoints(det, c, opt.cluster_px);
+    used += !pts[c].empty();
+  }
+  if (cameras_used) *cameras_used = used;
+  struct Cand {
+    Eigen::Vector3d X;
+    int support;
+  };
+  std::vector<Cand> cands;
+  const int need = std::min(3, used);
+  for (int a = 0; a < C; ++a)
+    for (int b = a + 1; b < C; ++b)
+      for (const auto& pa : pts[a])
+        for (const auto& pb : pts[b]) {
+          Eigen::Vector3d X;
+          if (!TriangulatePixels({&rig.cameras[a], &rig.cameras[b]}, {pa, pb}, &X)) continue;
+          // Gather every camera with a point near the projection, then re-triangulate.
+          std::vector<const Camera*> cs;
+          std::vector<Eigen::Vector2d> ps;
+          for (int c = 0; c < C; ++c) {
+            Eigen::Vector2d proj;
+            if (!rig.cameras[c].Project(X, &proj)) continue;
+            double best = opt.max_reproj_px;
+            const Eigen::Vector2d* hit = nullptr;
+            for (const auto& q : pts[c])
+              if ((q - proj).norm() < best) best = (q - proj).norm(), hit = &q;
+            if (hit) cs.push_back(&rig.cameras[c]), ps.push_back(*hit);
+          }
+          if (static_cast<int>(cs.size()) < need) continue;
+          if (!TriangulatePixels(cs, ps, &X)) continue;
+          bool dup = false;
+          for (Cand& k : cands)
+            if ((k.X - X).norm() < 0.005) {
+              dup = true;
+              if (static_cast<int>(cs.size()) > k.support) k = {X, static_cast<int>(cs.size())};
+            }
+          if (!dup) cands.push_back({X, static_cast<int>(cs.size())});
+        }
+  std::sort(cands.begin(), cands.end(), [](const Cand& x, const Cand& y) { return x.support > y.support; });
+  std::vector<Eigen::Vector3d> out;
+  for (const Cand& k : cands) out.push_back(k.X);
+  return out;
+}
+
+FloorSummary SetFloorFromLFrame(const Detections& det, const FloorOptions& opt, Rig* rig) {
+  std::string err;
+  if (!opt.IsValid(&err)) throw UsageError("floor: " + err);
+  FloorSummary s;
+  s.method = "lframe";
+  const std::vector<Eigen::Vector3d> pts = TriangulateStaticMarkers(det, *rig, opt, &s.cameras);
+  const auto& L = opt.layout.markers;
+  const int k = static_cast<int>(L.size());
+  if (static_cast<int>(pts.size()) < k)
+    throw Error("floor: found " + std::to_string(pts.size()) + " static markers seen by several cameras, the " +
+                opt.layout.name + " L-frame has " + std::to_string(k));
+  // Try every ordered choice of k of the (few) candidates; keep the one whose distances
+  // match the layout (up to a common scale when the rig's scale is unknown).
+  const int n = std::min<int>(static_cast<int>(pts.size()), 8);
+  std::vector<int> idx(n);
+  std::iota(idx.begin(), idx.end(), 0);
+  double best = 1e300;
+  std::vector<int> best_sel;
+  std::vector<int> sel(k);
+  std::function<void(int, std::vector<bool>&)> rec = [&](int depth, std::vector<bool>& taken) {
+    if (depth == k) {
+      double scale = 1;
+      if (opt.with_scale) {
+        double a = 0, b = 0;
+        for (int i = 0; i < k; ++i)
+          for (int j = i + 1; j < k; ++j) a += (L[i] - L[j]).norm(), b += (pts[sel[i]] - pts[sel[j]]).norm();
+        scale = a / b;
+      }
+      double worst = 0;
+      for (int i = 0; i < k; ++i)
+        for (int j = i + 1; j < k; ++j)
+          worst = std::max(worst, std::abs(scale * (pts[sel[i]] - pts[sel[j]]).norm() - (L[i] - L[j]).norm()));
+      if (worst < best) best = worst, best_sel = sel;
+      return;
+    }
+    for (int i = 0; i < n; ++i) {
+      if (taken[i]) continue;
+      taken[i] = true;
+      sel[depth] = i;
+      rec(depth + 1, taken);
+      taken[i] = false;
+    }
+  };
+  std::vector<bool> taken(n, false);
+  rec(0, taken);
+  if (best > opt.match_tol_m)
+    throw Error("floor: no " + std::to_string(k) + " of the " + std::to_string(pts.size()) +
+                " static markers match the " + opt.layout.name + " L-frame (best distance mismatch " +
+                std::to_string(1000 * best) + " mm, tolerance " + std::to_string(1000 * opt.match_tol_m) + " mm)");
+  std::vector<Eigen::Vector3d> a, b;
+  for (int i = 0; i < k; ++i) a.push_back(pts[best_sel[i]]), b.push_back(L[i]);
+  s.new_from_old = AlignPoints(a, b, opt.with_scale);
+  s.scale = s.new_from_old.scale;
+  double sq = 0;
+  for (int i = 0; i < k; ++i) sq += (s.new_from_old(a[i]) - b[i]).squaredNorm();
+  s.fit_rms_mm = 1000 * std::sqrt(sq / k);
+  for (const auto& p : pts) s.points.push_back(s.new_from_old(p));
+  TransformRig(s.new_from_old, rig);
+  return s;
+}
+
+FloorSummary SetFloorFromMarkers(const Detections& det, const FloorOptions& opt, Rig* rig) {
+  FloorSummary s;
+  s.method = "floor-plane";
+  const std::vector<Eigen::Vector3d> pts = TriangulateStaticMarkers(det, *rig, opt, &s.cameras);
+  if (pts.size() < 3)
+    throw Error("floor: found " + std::to_string(pts.size()) +
+                " static markers seen by several cameras; a floor plane needs 3 or more");
+  Eigen::Vector3d m = Eigen::Vector3d::Zero();
+  for (const auto& p : pts) m += p;
+  m /= pts.size();
+  Eigen::MatrixXd A(pts.size(), 3);
+  for (size_t i = 0; i < pts.size(); ++i) A.row(i) = (pts[i] - m).transpose();
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
+  if (svd.singularValues()(1) < 1e-3 * std::sqrt(double(pts.size())))
+    throw Error("floor: the floor markers lie on a line; spread 3 or more over the floor");
+  Eigen::Vector3d z = svd.matrixV().col(2);
+  Eigen::Vector3d cams = Eigen::Vector3d::Zero();
+  for (const Camera& c : rig->cameras) cams += c.pose.CentreInWorld();
+  cams /= rig->size();
+  if (z.dot(cams - m) < 0) z = -z;  // up is where the cameras are
+  Eigen::Vector3d x = Eigen::Vector3d::UnitX() - z * z.x();
+  if (x.norm() < 1e-6) x = Eigen::Vector3d::UnitY() - z * z.y();
+  x.normalize();
+  Similarity t;
+  t.R.row(0) = x;
+  t.R.row(1) = z.cross(x);
+  t.R.row(2) = z;
+  const Eigen::Vector3d floor_origin = m - opt.marker_radius * z;
+  t.t = -t.R * floor_origin;
+  s.new_from_old = t;
+  double sq = 0;
+  for (const auto& p : pts) {
+    s.points.push_back(t(p));
+    sq += std::pow(t(p).z() - opt.marker_radius, 2);
+  }
+  s.fit_rms_mm = 1000 * std::sqrt(sq / pts.size());
+  TransformRig(t, rig);
+  return s;
+}
+
+}  // namespace mocap::calib

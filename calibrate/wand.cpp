@@ -1,0 +1,845 @@
+// Wand-wave rig calibration: wand extraction from unlabelled centroids, pose
+// initialisation over the camera graph, bundle adjustment and quality figures.
+#include "calibrate/wand.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <map>
+#include <numeric>
+#include <sstream>
+
+#include <Eigen/Eigenvalues>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+
+#include "calibrate/geometry.h"
+#include "calibrate/wand_bundle.h"
+#include "core/error.h"
+#include "core/rotation.h"
+
+namespace mocap::calib {
+
+// ---------------------------------------------------------------- WandSpec, options
+
+int WandSpec::NumMarkers() const {
+  if (spacings.size() == 1 && spacings[0] == 0) return 1;
+  return static_cast<int>(spacings.size()) + 1;
+}
+
+double WandSpec::Length() const {
+  return NumMarkers() == 1 ? 0.0 : std::accumulate(spacings.begin(), spacings.end(), 0.0);
+}
+
+std::vector<double> WandSpec::Offsets() const {
+  std::vector<double> o{0.0};
+  if (NumMarkers() == 1) return o;
+  for (double s : spacings) o.push_back(o.back() + s);
+  return o;
+}
+
+WandSpec WandSpec::Parse(const std::string& text) {
+  WandSpec w;
+  w.spacings.clear();
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    size_t pos = 0;
+    double v = 0;
+    try {
+      v = std::stod(item, &pos);
+    } catch (...) {
+      pos = 0;
+    }
+    if (pos == 0 || pos != item.size())
+      throw UsageError("--wand '" + text + "': expected spacings in metres like 0.5 or 0.2,0.3");
+    w.spacings.push_back(v);
+  }
+  std::string err;
+  if (!w.IsValid(&err)) throw UsageError("--wand '" + text + "': " + err);
+  return w;
+}
+
+bool WandSpec::IsValid(std::string* e) const {
+  if (spacings.empty() || spacings.size() > 2)
+    return *e = "a wand has 1, 2 or 3 markers (0, one or two spacings)", false;
+  if (spacings.size() == 1 && spacings[0] == 0) return true;
+  for (double s : spacings)
+    if (!(s > 0.005 && s < 10)) return *e = "spacings must be 0.005..10 m (or a single 0)", false;
+  return true;
+}
+
+bool WandOptions::IsValid(std::string* e) const {
+  if (!wand.IsValid(e)) return false;
+  if (!(collinear_tol_px > 0)) return *e = "collinear_tol_px must be positive", false;
+  if (!(ratio_tol > 0 && ratio_tol < 0.5)) return *e = "ratio_tol must be in (0, 0.5)", false;
+  if (min_views_per_camera < 5) return *e = "min_views_per_camera must be at least 5", false;
+  if (min_shared_views < 8) return *e = "min_shared_views must be at least 8", false;
+  if (!(init_threshold_px > 0)) return *e = "init_threshold_px must be positive", false;
+  if (max_iterations < 1) return *e = "max_iterations must be at least 1", false;
+  return true;
+}
+
+namespace {
+
+using Vec2 = Eigen::Vector2d;
+using Vec3 = Eigen::Vector3d;
+
+double MeanFocal(const Camera& c) { return 0.5 * (c.intrinsics.fx + c.intrinsics.fy); }
+
+// ---------------------------------------------------------------- extraction
+
+// Picks the wand out of one camera's centroids of one frame; false when it is not
+// there unambiguously.
+bool ExtractOne(const std::vector<Centroid>& cs, const Camera& cam, const WandOptions& opt,
+                WandObservation* o) {
+  const int n = opt.wand.NumMarkers();
+  const Intrinsics& K = cam.intrinsics;
+  const double f = MeanFocal(cam);
+  if (n <= 2) {
+    if (static_cast<int>(cs.size()) != n) return false;
+    o->n = n;
+    for (int i = 0; i < n; ++i) o->px[i] = Vec2(cs[i].x, cs[i].y);
+    if (n == 2) {
+      if ((o->px[0] - o->px[1]).norm() < 3.0) return false;
+      if (o->px[1].x() < o->px[0].x()) std::swap(o->px[0], o->px[1]);
+    }
+    for (int i = 0; i < n; ++i) o->xn[i] = K.Undistort(o->px[i]);
+    return true;
+  }
+  const int m = static_cast<int>(cs.size());
+  if (m < 3 || m > 8) return false;
+  std::vector<Vec2> xn(m);
+  for (int i = 0; i < m; ++i) xn[i] = K.Undistort(Vec2(cs[i].x, cs[i].y));
+  const double r = opt.wand.spacings[0] / opt.wand.Length();
+  int found = 0;
+  for (int a = 0; a < m; ++a)
+    for (int b = a + 1; b < m; ++b)
+      for (int c = b + 1; c < m; ++c) {
+        int idx[3] = {a, b, c};
+        // The ends are the farthest pair.
+        double best = -1;
+        int e0 = 0, e1 = 1, mid = 2;
+        for (int k = 0; k < 3; ++k) {
+          const int i = idx[k], j = idx[(k + 1) % 3];
+          const double d = (xn[i] - xn[j]).norm();
+          if (d > best) best = d, e0 = i, e1 = j, mid = idx[(k + 2) % 3];
+        }
+        const Vec2 ab = xn[e1] - xn[e0];
+        const double len = ab.norm();
+        if (len * f < 6.0) continue;
+        const Vec2 am = xn[mid] - xn[e0];
+        const double off_line = std::abs(ab.x() * am.y() - ab.y() * am.x()) / len * f;
+        if (off_line > opt.collinear_tol_px) continue;
+        const double t = am.dot(ab) / (len * len);
+        const double d_fwd = std::abs(t - r), d_rev = std::abs(t - (1 - r));
+        if (std::min(d_fwd, d_rev) > opt.ratio_tol) continue;
+        if (++found > 1) return false;  // two candidate wands: ambiguous
+        // Order so that the image ratio matches the wand's (a hint; the flip is
+        // settled geometrically later).
+        const int order[3] = {d_fwd <= d_rev ? e0 : e1, mid, d_fwd <= d_rev ? e1 : e0};
+        o->n = 3;
+        for (int k = 0; k < 3; ++k) {
+          o->px[k] = Vec2(cs[order[k]].x, cs[order[k]].y);
+          o->xn[k] = xn[order[k]];
+        }
+      }
+  return found == 1;
+}
+
+// The unambiguous "centre" of an observation: the middle marker, the midpoint of two
+// (approximate under perspective), or the single LED.
+Vec2 CentreXn(const WandObservation& o) {
+  if (o.n == 2) return 0.5 * (o.xn[0] + o.xn[1]);
+  return o.xn[o.n / 2];
+}
+
+Vec2 ProjectNormalized(const CameraPose& pose, const Vec3& X, bool* ok) {
+  const Vec3 p = pose.CamFromWorld(X);
+  *ok = p.z() > 1e-9;
+  return Vec2(p.x() / p.z(), p.y() / p.z());
+}
+
+// ---------------------------------------------------------------- initialisation
+
+class Initialiser {
+ public:
+  Initialiser(const WandOptions& opt, const Rig& rig, std::vector<WandObservation>* obs,
+              int num_frames)
+      : opt_(opt), rig_(rig), obs_(*obs), n_(opt.wand.NumMarkers()), offsets_(opt.wand.Offsets()) {
+    const int C = rig.size();
+    at_.assign(num_frames, std::vector<int>(C, -1));
+    for (size_t i = 0; i < obs_.size(); ++i) at_[obs_[i].frame][obs_[i].camera] = static_cast<int>(i);
+    registered_.assign(C, false);
+    poses_.assign(C, CameraPose());
+    frames_.assign(num_frames, Frame());
+  }
+
+  // Runs the whole initialisation; fills poses (cam_from_world, world = the first
+  // camera's frame). Throws Error naming a camera that cannot be placed.
+  void Run() {
+    const int C = rig_.size();
+    auto [a, b] = BestPair();
+    Register(a, CameraPose());
+    CameraPose rel;
+    double scale = 0;
+    if (!RelativePose(a, b, &rel, &scale))
+      throw Error("wand calibration: cameras '" + rig_.cameras[a].name + "' and '" +
+                  rig_.cameras[b].name +
+                  "' share views but their relative pose cannot be found (wand too still?)");
+    Register(b, rel);
+    scale_camera_ = b;
+    TriangulateAll(-1);
+    for (int added = 2; added < C; ++added) {
+      // The camera with most 2D-3D matches goes next; PnP if there are enough.
+      int best = -1, best_count = -1;
+      for (int c = 0; c < C; ++c) {
+        if (registered_[c]) continue;
+        const int k = CountMatches(c);
+        if (k > best_count) best = c, best_count = k;
+      }
+      CameraPose pose;
+      if (best_count >= opt_.min_shared_views && PnP(best, &pose)) {
+        Register(best, pose);
+      } else {
+        // A camera that never sees a point together with two calibrated cameras: chain
+        // over the calibrated camera it shares most views with.
+        int c_new = -1, c_old = -1, shared = 0;
+        for (int c = 0; c < C; ++c) {
+          if (registered_[c]) continue;
+          for (int r = 0; r < C; ++r) {
+            if (!registered_[r]) continue;
+            const int k = Shared(c, r);
+            if (k > shared) shared = k, c_new = c, c_old = r;
+          }
+        }
+        if (c_new < 0 || shared < opt_.min_shared_views || n_ == 1) {
+          const int c = c_new >= 0 ? c_new : best;
+          throw Error("wand calibration: camera '" + rig_.cameras[c].name +
+                      "' shares too few wand views with the calibrated cameras (" +
+                      std::to_string(std::max(shared, best_count)) + ", need " +
+                      std::to_string(opt_.min_shared_views) +
+                      (n_ == 1 ? " seen together with two calibrated cameras: a single LED gives "
+                                 "no scale for a chained pair)"
+                               : ")"));
+        }
+        CameraPose relc;
+        double s2 = 0;
+        if (!RelativePose(c_old, c_new, &relc, &s2))
+          throw Error("wand calibration: camera '" + rig_.cameras[c_new].name +
+                      "': no consistent relative pose with '" + rig_.cameras[c_old].name + "'");
+        const CameraPose& po = poses_[c_old];
+        Register(c_new, CameraPose::FromRt(relc.R() * po.R(), relc.R() * po.tvec + relc.tvec));
+      }
+      TriangulateAll(-1);
+    }
+    (void)scale;
+  }
+
+  // Re-poses cameras of a given rig whose observations disagree with the others
+  // (a bumped camera); returns their indices.
+  std::vector<int> StartFromRig() {
+    const int C = rig_.size();
+    for (int c = 0; c < C; ++c) Register(c, rig_.cameras[c].pose);
+    std::vector<int> bumped;
+    for (int c = 0; c < C; ++c) {
+      TriangulateAll(c);
+      std::vector<double> errs;
+      const double f = MeanFocal(rig_.cameras[c]);
+      for (size_t fr = 0; fr < frames_.size(); ++fr) {
+        const int i = at_[fr][c];
+        if (i < 0 || !frames_[fr].valid) continue;
+        errs.push_back(FlipError(obs_[i], poses_[c], frames_[fr], nullptr) * f);
+      }
+      if (errs.size() < 10) continue;
+      std::nth_element(errs.begin(), errs.begin() + errs.size() / 2, errs.end());
+      if (errs[errs.size() / 2] > opt_.bumped_threshold_px) {
+        CameraPose pose;
+        if (!PnP(c, &pose))
+          throw Error("wand calibration: camera '" + rig_.cameras[c].name +
+                      "' moved and cannot be re-posed from the new wave");
+        poses_[c] = pose;
+        bumped.push_back(c);
+      }
+    }
+    TriangulateAll(-1);
+    return bumped;
+  }
+
+  const std::vector<CameraPose>& poses() const { return poses_; }
+  int reference() const { return reference_; }
+  int scale_camera() const { return scale_camera_; }
+  bool FrameValid(int f) const { return frames_[f].valid; }
+  const std::array<Vec3, 3>& FrameMarkers(int f) const { return frames_[f].m; }
+
+ private:
+  struct Frame {
+    bool valid = false;
+    std::array<Vec3, 3> m{};
+  };
+
+  void Register(int c, const CameraPose& p) {
+    if (reference_ < 0) reference_ = c;
+    registered_[c] = true;
+    poses_[c] = p;
+  }
+
+  int Shared(int a, int b) const {
+    int k = 0;
+    for (const auto& row : at_) k += row[a] >= 0 && row[b] >= 0;
+    return k;
+  }
+
+  std::pair<int, int> BestPair() const {
+    const int C = rig_.size();
+    int best = -1, ba = 0, bb = 1;
+    for (int a = 0; a < C; ++a)
+      for (int b = a + 1; b < C; ++b) {
+        const int k = Shared(a, b);
+        if (k > best) best = k, ba = a, bb = b;
+      }
+    if (best < opt_.min_shared_views)
+      throw Error("wand calibration: no two cameras see the wand together often enough (best: '" +
+                  rig_.cameras[ba].name + "' and '" + rig_.cameras[bb].name + "', " +
+                  std::to_string(std::max(best, 0)) + " frames, need " +
+                  std::to_string(opt_.min_shared_views) + ")");
+    return {ba, bb};
+  }
+
+  // Sum of squared normalized errors of the frame's markers in an observation, with the
+  // better flip (set in *flip when given).
+  double FlipError(const WandObservation& o, const CameraPose& pose, const Frame& fr,
+                   bool* flip) const {
+    double e[2] = {0, 0};
+    for (int fl = 0; fl < 2; ++fl)
+      for (int i = 0; i < o.n; ++i) {
+        bool ok;
+        const Vec2 x = ProjectNormalized(pose, fr.m[i], &ok);
+        e[fl] += ok ? (x - o.xn[fl ? o.n - 1 - i : i]).squaredNorm() : 1e6;
+      }
+    const bool f = e[1] < e[0];
+    if (flip) *flip = f;
+    return std::sqrt(e[f] / o.n);
+  }
+
+  // Two-view pose of b relative to a (cam_b_from_cam_a), metric for a wand.
+  bool RelativePose(int a, int b, CameraPose* rel, double* scale) {
+    std::vector<cv::Point2d> p1, p2;
+    std::vector<int> frames;
+    for (size_t f = 0; f < at_.size(); ++f) {
+      const int i = at_[f][a], j = at_[f][b];
+      if (i < 0 || j < 0) continue;
+      const Vec2 x1 = CentreXn(obs_[i]), x2 = CentreXn(obs_[j]);
+      p1.emplace_back(x1.x(), x1.y());
+      p2.emplace_back(x2.x(), x2.y());
+      frames.push_back(static_cast<int>(f));
+    }
+    if (static_cast<int>(p1.size()) < opt_.min_shared_views) return false;
+    const double f = 0.5 * (MeanFocal(rig_.cameras[a]) + MeanFocal(rig_.cameras[b]));
+    const cv::Mat K = cv::Mat::eye(3, 3, CV_64F);
+    cv::Mat mask;
+    cv::Mat E = cv::findEssentialMat(p1, p2, K, cv::RANSAC, 0.9999, opt_.init_threshold_px / f,
+                                     5000, mask);
+    if (E.rows < 3) return false;
+    E = E.rowRange(0, 3).clone();
+    cv::Mat Rm, tm;
+    const int good = cv::recoverPose(E, p1, p2, K, Rm, tm, mask);
+    if (good < std::max(8, opt_.min_shared_views / 2)) return false;
+    Eigen::Matrix3d R;
+    Vec3 t;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) R(r, c) = Rm.at<double>(r, c);
+      t(r) = tm.at<double>(r);
+    }
+    // Scale from the wand: triangulate its ends in a's frame with a unit baseline.
+    std::vector<CameraPose> two = {CameraPose(), CameraPose::FromRt(R, t)};
+    std::vector<double> lengths;
+    for (size_t k = 0; k < frames.size(); ++k) {
+      if (!mask.at<uchar>(static_cast<int>(k))) continue;
+      const WandObservation& oa = obs_[at_[frames[k]][a]];
+      const WandObservation& ob = obs_[at_[frames[k]][b]];
+      if (oa.n < 2) continue;
+      double best = 1e300, len = 0;
+      for (int fl = 0; fl < 2; ++fl) {
+        Vec3 e0, e1;
+        if (!TriangulateNormalized(two, {oa.xn[0], ob.xn[fl ? ob.n - 1 : 0]}, &e0) ||
+            !TriangulateNormalized(two, {oa.xn[oa.n - 1], ob.xn[fl ? 0 : ob.n - 1]}, &e1))
+          continue;
+        double err = 0;
+        for (const auto& [X, xa, xb] : {std::tuple{e0, oa.xn[0], ob.xn[fl ? ob.n - 1 : 0]},
+                                        std::tuple{e1, oa.xn[oa.n - 1], ob.xn[fl ? 0 : ob.n - 1]}}) {
+          bool ok1, ok2;
+          err += (ProjectNormalized(two[0], X, &ok1) - xa).squaredNorm() +
+                 (ProjectNormalized(two[1], X, &ok2) - xb).squaredNorm();
+          if (!ok1 || !ok2) err += 1e6;
+        }
+        if (err < best) best = err, len = (e1 - e0).norm();
+      }
+      if (best < 1e5 && len > 0) lengths.push_back(len);
+    }
+    double s = 1.0;
+    if (n_ >= 2) {
+      if (lengths.size() < 5) return false;
+      std::nth_element(lengths.begin(), lengths.begin() + lengths.size() / 2, lengths.end());
+      s = opt_.wand.Length() / lengths[lengths.size() / 2];
+    }
+    *rel = CameraPose::FromRt(R, s * t);
+    *scale = s;
+    return rel->tvec.allFinite();
+  }
+
+  int CountMatches(int c) const {
+    int k = 0;
+    for (size_t f = 0; f < at_.size(); ++f) k += at_[f][c] >= 0 && frames_[f].valid;
+    return k;
+  }
+
+  bool PnP(int c, CameraPose* pose) {
+    std::vector<cv::Point3d> X;
+    std::vector<cv::Point2d> x;
+    std::vector<int> frames;
+    for (size_t f = 0; f < at_.size(); ++f) {
+      const int i = at_[f][c];
+      if (i < 0 || !frames_[f].valid) continue;
+      const auto& m = frames_[f].m;
+      const Vec3 centre = n_ == 2 ? Vec3(0.5 * (m[0] + m[1])) : m[n_ / 2];
+      const Vec2 xc = CentreXn(obs_[i]);
+      X.emplace_back(centre.x(), centre.y(), centre.z());
+      x.emplace_back(xc.x(), xc.y());
+      frames.push_back(static_cast<int>(f));
+    }
+    if (static_cast<int>(X.size()) < 6) return false;
+    const double foc = MeanFocal(rig_.cameras[c]);
+    const cv::Mat K = cv::Mat::eye(3, 3, CV_64F);
+    cv::Mat rv, tv;
+    std::vector<int> inl;
+    if (!cv::solvePnPRansac(X, x, K, cv::noArray(), rv, tv, false, 1000,
+                            static_cast<float>(opt_.init_threshold_px / foc), 0.999, inl,
+                            cv::SOLVEPNP_EPNP) ||
+        static_cast<int>(inl.size()) < 6)
+      return false;
+    CameraPose p;
+    p.rvec = Vec3(rv.at<double>(0), rv.at<double>(1), rv.at<double>(2));
+    p.tvec = Vec3(tv.at<double>(0), tv.at<double>(1), tv.at<double>(2));
+    // Refine on every marker of the inlier frames, flips settled with the first pose.
+    std::vector<cv::Point3d> X2;
+    std::vector<cv::Point2d> x2;
+    for (int k : inl) {
+      const int f = frames[k];
+      WandObservation& o = obs_[at_[f][c]];
+      bool flip = false;
+      FlipError(o, p, frames_[f], &flip);
+      for (int i = 0; i < o.n; ++i) {
+        const Vec3& M = frames_[f].m[i];
+        const Vec2& xi = o.xn[flip ? o.n - 1 - i : i];
+        X2.emplace_back(M.x(), M.y(), M.z());
+        x2.emplace_back(xi.x(), xi.y());
+      }
+    }
+    cv::solvePnP(X2, x2, K, cv::noArray(), rv, tv, true, cv::SOLVEPNP_ITERATIVE);
+    p.rvec = Vec3(rv.at<double>(0), rv.at<double>(1), rv.at<double>(2));
+    p.tvec = Vec3(tv.at<double>(0), tv.at<double>(1), tv.at<double>(2));
+    if (!p.rvec.allFinite() || !p.tvec.allFinite()) return false;
+    *pose = p;
+    return true;
+  }
+
+  // Triangulates every frame seen by two registered cameras (but not `exclude`).
+  void TriangulateAll(int exclude) {
+    const int C = rig_.size();
+    for (size_t f = 0; f < frames_.size(); ++f) {
+      std::vector<int> cams;
+      for (int c = 0; c < C; ++c)
+        if (registered_[c] && c != exclude && at_[f][c] >= 0) cams.push_back(c);
+      frames_[f].valid = false;
+      if (cams.size() < 2) continue;
+      TriangulateFrame(static_cast<int>(f), cams);
+    }
+  }
+
+  void TriangulateFrame(int f, std::vector<int> cams) {
+    Frame& fr = frames_[f];
+    // Flips relative to the first camera, chosen by two-view triangulation.
+    const int ref = cams[0];
+    WandObservation& oref = obs_[at_[f][ref]];
+    std::vector<bool> flip(cams.size(), false);
+    flip[0] = false;
+    for (size_t k = 1; k < cams.size(); ++k) {
+      const WandObservation& o = obs_[at_[f][cams[k]]];
+      double best = 1e300;
+      for (int fl = 0; fl < (n_ == 1 ? 1 : 2); ++fl) {
+        double err = 0;
+        for (int i = 0; i < n_; ++i) {
+          Vec3 X;
+          const Vec2 xa = oref.xn[i], xb = o.xn[fl ? n_ - 1 - i : i];
+          if (!TriangulateNormalized({poses_[ref], poses_[cams[k]]}, {xa, xb}, &X)) {
+            err += 1e6;
+            continue;
+          }
+          bool ok1, ok2;
+          err += (ProjectNormalized(poses_[ref], X, &ok1) - xa).squaredNorm() +
+                 (ProjectNormalized(poses_[cams[k]], X, &ok2) - xb).squaredNorm();
+          if (!ok1 || !ok2) err += 1e6;
+        }
+        if (err < best) best = err, flip[k] = fl == 1;
+      }
+    }
+    // Multi-view triangulation, dropping the worst camera while any is off.
+    const double thr = opt_.init_threshold_px;
+    while (cams.size() >= 2) {
+      bool ok = true;
+      for (int i = 0; i < n_ && ok; ++i) {
+        std::vector<CameraPose> ps;
+        std::vector<Vec2> xs;
+        for (size_t k = 0; k < cams.size(); ++k) {
+          const WandObservation& o = obs_[at_[f][cams[k]]];
+          ps.push_back(poses_[cams[k]]);
+          xs.push_back(o.xn[flip[k] ? n_ - 1 - i : i]);
+        }
+        ok = TriangulateNormalized(ps, xs, &fr.m[i]);
+      }
+      if (!ok) return;
+      double worst = 0;
+      size_t wk = 0;
+      for (size_t k = 0; k < cams.size(); ++k) {
+        const WandObservation& o = obs_[at_[f][cams[k]]];
+        double e = 0;
+        for (int i = 0; i < n_; ++i) {
+          bool okp;
+          const Vec2 x = ProjectNormalized(poses_[cams[k]], fr.m[i], &okp);
+          e = std::max(e, okp ? (x - o.xn[flip[k] ? n_ - 1 - i : i]).norm() * MeanFocal(rig_.cameras[cams[k]])
+                              : 1e9);
+        }
+        if (e > worst) worst = e, wk = k;
+      }
+      if (worst <= thr) break;
+      if (wk == 0) {
+        // The reference itself is off: drop it and start again from the next camera.
+        cams.erase(cams.begin());
+        if (cams.size() < 2) return;
+        TriangulateFrame(f, cams);
+        return;
+      }
+      cams.erase(cams.begin() + static_cast<long>(wk));
+      flip.erase(flip.begin() + static_cast<long>(wk));
+    }
+    if (cams.size() < 2) return;
+    if (n_ >= 2) {
+      const double len = (fr.m[n_ - 1] - fr.m[0]).norm();
+      // A reconstructed wand far from its length means a wrong match.
+      if (len < 0.5 * opt_.wand.Length() || len > 2 * opt_.wand.Length()) return;
+      // An unequally spaced wand fixes which end is marker 0.
+      if (n_ == 3 && opt_.wand.spacings[0] != opt_.wand.spacings[1]) {
+        const bool d01_longer = (fr.m[1] - fr.m[0]).norm() > (fr.m[2] - fr.m[1]).norm();
+        if (d01_longer != (opt_.wand.spacings[0] > opt_.wand.spacings[1])) std::swap(fr.m[0], fr.m[2]);
+      }
+    }
+    fr.valid = true;
+  }
+
+  const WandOptions& opt_;
+  const Rig& rig_;
+  std::vector<WandObservation>& obs_;
+  int n_;
+  std::vector<double> offsets_;
+  std::vector<std::vector<int>> at_;
+  std::vector<bool> registered_;
+  std::vector<CameraPose> poses_;
+  std::vector<Frame> frames_;
+  int reference_ = -1;
+  int scale_camera_ = -1;
+};
+
+// Rotation (and origin) that make Z point up: cameras are mounted upright, so the mean
+// of their image "up" directions (-y axis) is the world's up.
+Similarity UprightFrame(const Rig& rig, int reference, const std::vector<Vec3>& points) {
+  Vec3 up = Vec3::Zero();
+  for (const Camera& c : rig.cameras) up -= c.pose.R().row(1).transpose();
+  Similarity s;
+  if (up.norm() < 1e-9) return s;
+  const Vec3 z = up.normalized();
+  Vec3 x = rig.cameras[reference].pose.R().row(2).transpose();
+  x = (x - z * z.dot(x));
+  if (x.norm() < 1e-6) x = (Vec3::UnitX() - z * z.x());
+  x.normalize();
+  const Vec3 y = z.cross(x);
+  s.R.row(0) = x;
+  s.R.row(1) = y;
+  s.R.row(2) = z;
+  // Origin under the middle of the waved volume, at the lowest wand height reached.
+  if (!points.empty()) {
+    Vec3 mean = Vec3::Zero();
+    std::vector<double> heights;
+    for (const Vec3& p : points) {
+      mean += s.R * p;
+      heights.push_back((s.R * p).z());
+    }
+    mean /= static_cast<double>(points.size());
+    std::nth_element(heights.begin(), heights.begin() + heights.size() / 100, heights.end());
+    s.t = -Vec3(mean.x(), mean.y(), heights[heights.size() / 100]);
+  }
+  return s;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- the calibration
+
+WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, Rig* rig) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::string err;
+  if (!opt.IsValid(&err)) throw UsageError("wand calibration: " + err);
+  const int C = rig->size();
+  if (C < 2) throw Error("wand calibration needs at least two cameras (the rig has " +
+                         std::to_string(C) + ")");
+  if (det.num_cameras != C)
+    throw Error("wand calibration: the detections have " + std::to_string(det.num_cameras) +
+                " cameras, the rig " + std::to_string(C));
+  for (const Camera& c : rig->cameras) {
+    const Intrinsics& K = c.intrinsics;
+    if (!(K.fx > 0 && K.fy > 0 && std::isfinite(K.cx) && std::isfinite(K.cy)))
+      throw Error("wand calibration: camera '" + c.name + "' has no valid intrinsics");
+  }
+  const int n = opt.wand.NumMarkers();
+
+  // 1. The wand in every camera and frame.
+  std::vector<WandObservation> obs;
+  std::vector<int> views(C, 0);
+  for (int f = 0; f < det.num_frames(); ++f)
+    for (int c = 0; c < C; ++c) {
+      WandObservation o;
+      o.frame = f;
+      o.camera = c;
+      if (!ExtractOne(det.frames[f][c], rig->cameras[c], opt, &o)) continue;
+      obs.push_back(o);
+      ++views[c];
+    }
+  for (int c = 0; c < C; ++c) {
+    if (views[c] == 0)
+      throw Error("wand calibration: camera '" + rig->cameras[c].name + "' never saw the wand (no frame with " +
+                  std::to_string(n) + " marker" + (n > 1 ? "s" : "") + " in a line)");
+    if (views[c] < opt.min_views_per_camera)
+      throw Error("wand calibration: camera '" + rig->cameras[c].name + "' saw the wand in only " +
+                  std::to_string(views[c]) + " frames (need " +
+                  std::to_string(opt.min_views_per_camera) + ")");
+    // Points along a single image line cannot fix a pose.
+    Vec2 mean = Vec2::Zero();
+    int k = 0;
+    for (const WandObservation& o : obs)
+      if (o.camera == c) mean += o.px[o.n / 2], ++k;
+    mean /= k;
+    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+    for (const WandObservation& o : obs)
+      if (o.camera == c) cov += (o.px[o.n / 2] - mean) * (o.px[o.n / 2] - mean).transpose();
+    cov /= k;
+    const double minor = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues()(0)));
+    if (minor < 5.0)
+      throw Error("wand calibration: camera '" + rig->cameras[c].name +
+                  "' saw the wand only along a line (spread " + std::to_string(minor) +
+                  " px across it): wave it through the whole volume");
+  }
+
+  // 2. Initial poses.
+  Initialiser init(opt, *rig, &obs, det.num_frames());
+  std::vector<int> bumped;
+  if (opt.refine_existing) {
+    for (const Camera& c : rig->cameras)
+      if (!c.has_pose) throw Error("wand calibration: refining needs a pose for camera '" + c.name + "'");
+    bumped = init.StartFromRig();
+  } else {
+    init.Run();
+  }
+
+  // 3. Bundle adjustment.
+  WandBundleProblem p;
+  p.offsets = opt.wand.Offsets();
+  p.cameras = rig->cameras;
+  for (int c = 0; c < C; ++c) p.cameras[c].pose = init.poses()[c];
+  p.fixed_camera = init.reference() >= 0 ? init.reference() : 0;
+  p.scale_camera = init.scale_camera() >= 0 ? init.scale_camera() : (p.fixed_camera + 1) % C;
+  p.wands.assign(det.num_frames(), {0, 0, 0, 0, 0, 1});
+  p.frame_used.assign(det.num_frames(), false);
+  for (int f = 0; f < det.num_frames(); ++f) {
+    if (!init.FrameValid(f)) continue;
+    const auto& m = init.FrameMarkers(f);
+    if (n == 1) {
+      p.wands[f] = {m[0].x(), m[0].y(), m[0].z(), 0, 0, 0};
+    } else {
+      const Vec3 d = (m[n - 1] - m[0]).normalized();
+      Vec3 p0 = Vec3::Zero();
+      for (int i = 0; i < n; ++i) p0 += m[i] - p.offsets[i] * d;
+      p0 /= n;
+      p.wands[f] = {p0.x(), p0.y(), p0.z(), d.x(), d.y(), d.z()};
+    }
+    p.frame_used[f] = true;
+  }
+  // Flips and gross mismatches against the initial wands.
+  for (WandObservation& o : obs) {
+    if (!p.frame_used[o.frame]) {
+      o.inlier = false;
+      continue;
+    }
+    double e[2] = {0, 0};
+    for (int fl = 0; fl < (n == 1 ? 1 : 2); ++fl) {
+      o.flipped = fl == 1;
+      for (int i = 0; i < n; ++i) e[fl] = std::max(e[fl], WandMarkerError(p, o, i).norm());
+    }
+    o.flipped = n > 1 && e[1] < e[0];
+    o.inlier = std::min(e[0], n == 1 ? e[0] : e[1]) < 4 * opt.init_threshold_px;
+  }
+  p.obs = obs;
+  BundleOptions bo;
+  bo.robust_loss_px = opt.robust_loss_px;
+  bo.outlier_sigmas = opt.outlier_sigmas;
+  bo.refine_intrinsics = opt.refine_intrinsics;
+  bo.max_iterations = opt.max_iterations;
+  bo.threads = opt.threads;
+  const BundleSummary bs = RunWandBundle(bo, &p);
+
+  for (const Camera& c : p.cameras)
+    if (!c.pose.rvec.allFinite() || !c.pose.tvec.allFinite() || !std::isfinite(c.intrinsics.fx))
+      throw Error("wand calibration: the adjustment diverged for camera '" + c.name + "'");
+
+  // 4. World frame.
+  std::vector<Vec3> pts;
+  for (int f = 0; f < det.num_frames(); ++f)
+    if (p.frame_used[f])
+      for (int i = 0; i < n; ++i) pts.push_back(WandMarker(p, f, i));
+  Rig out = *rig;
+  for (int c = 0; c < C; ++c) {
+    out.cameras[c].pose = p.cameras[c].pose;
+    out.cameras[c].intrinsics = p.cameras[c].intrinsics;
+    out.cameras[c].has_pose = true;
+  }
+  if (opt.upright && !opt.refine_existing) {
+    const Similarity s = UprightFrame(out, p.fixed_camera, pts);
+    TransformRig(s, &out);
+    for (auto& w : p.wands) {
+      const Vec3 a = s(Vec3(w[0], w[1], w[2]));
+      const Vec3 d = s.R * Vec3(w[3], w[4], w[5]);
+      w = {a.x(), a.y(), a.z(), d.x(), d.y(), d.z()};
+    }
+    p.cameras = out.cameras;
+  }
+
+  // 5. Quality.
+  WandSummary s;
+  s.converged = bs.converged;
+  s.message = bs.message;
+  s.iterations = bs.iterations;
+  s.initial_rms_px = bs.initial_rms_px;
+  s.bundle_seconds = bs.seconds;
+  s.rms_px = bs.rms_px;
+  s.parameters = bs.parameters;
+  s.observations = bs.residuals / 2;
+  for (int f = 0; f < det.num_frames(); ++f) s.frames_used += p.frame_used[f];
+  s.cameras.resize(C);
+  constexpr int kGrid = 8;
+  std::vector<std::vector<int>> cells(C, std::vector<int>(kGrid * kGrid, 0));
+  std::vector<double> sq(C, 0), ray(C, 0);
+  std::vector<std::vector<bool>> seen(C, std::vector<bool>(det.num_frames(), false));
+  for (const WandObservation& o : p.obs) {
+    CameraQuality& q = s.cameras[o.camera];
+    if (!p.frame_used[o.frame]) continue;
+    if (!o.inlier) {
+      ++q.outliers;
+      continue;
+    }
+    seen[o.camera][o.frame] = true;
+    const Camera& cam = p.cameras[o.camera];
+    for (int i = 0; i < o.n; ++i) {
+      const Vec2 e = WandMarkerError(p, o, i);
+      sq[o.camera] += e.squaredNorm();
+      ray[o.camera] += RayDistance(cam, o.Px(i), WandMarker(p, o.frame, i));
+      ++q.points;
+      const int gx = std::clamp(static_cast<int>(o.Px(i).x() / cam.intrinsics.width * kGrid), 0, kGrid - 1);
+      const int gy = std::clamp(static_cast<int>(o.Px(i).y() / cam.intrinsics.height * kGrid), 0, kGrid - 1);
+      ++cells[o.camera][gy * kGrid + gx];
+      s.residuals.push_back({o.camera, o.Px(i), e});
+    }
+  }
+  for (int c = 0; c < C; ++c) {
+    CameraQuality& q = s.cameras[c];
+    q.name = rig->cameras[c].name;
+    q.views = static_cast<int>(std::count(seen[c].begin(), seen[c].end(), true));
+    q.rms_px = q.points ? std::sqrt(sq[c] / q.points) : 0;
+    q.ray_residual_mm = q.points ? 1000 * ray[c] / q.points : 0;
+    q.coverage = std::count_if(cells[c].begin(), cells[c].end(), [](int k) { return k > 0; }) /
+                 double(kGrid * kGrid);
+    q.poor_coverage = q.coverage < 0.5 || q.points < 100;
+    if (q.poor_coverage) {
+      char buf[200];
+      std::snprintf(buf, sizeof(buf),
+                    "camera '%s': poor coverage (%d points over %.0f%% of the image): wave the "
+                    "wand through the whole of its view",
+                    q.name.c_str(), q.points, 100 * q.coverage);
+      q.warning = buf;
+      s.warnings.push_back(buf);
+    }
+  }
+  for (int c : bumped)
+    s.warnings.push_back("camera '" + rig->cameras[c].name + "' had moved and was re-posed");
+  // Wand length from free triangulation of each marker with the final rig: an honest
+  // check of the scale, independent of the constraint used in the adjustment.
+  if (n >= 2) {
+    std::vector<double> lengths, expected_var;
+    std::vector<std::vector<const WandObservation*>> by_frame(det.num_frames());
+    for (const WandObservation& o : p.obs)
+      if (o.inlier && p.frame_used[o.frame]) by_frame[o.frame].push_back(&o);
+    for (int f = 0; f < det.num_frames(); ++f) {
+      if (by_frame[f].size() < 2) continue;
+      Vec3 ends[2];
+      bool ok = true;
+      for (int e = 0; e < 2 && ok; ++e) {
+        const int i = e == 0 ? 0 : n - 1;
+        std::vector<const Camera*> cs;
+        std::vector<Vec2> xs;
+        for (const WandObservation* o : by_frame[f]) {
+          cs.push_back(&p.cameras[o->camera]);
+          xs.push_back(o->Px(i));
+        }
+        ok = TriangulatePixels(cs, xs, &ends[e]);
+      }
+      if (!ok) continue;
+      lengths.push_back((ends[1] - ends[0]).norm());
+      // What the centroid noise alone makes of the length: first-order propagation of
+      // the residual sigma through each end's triangulation.
+      const Vec3 dir = (ends[1] - ends[0]).normalized();
+      double var = 0;
+      for (int e = 0; e < 2; ++e) {
+        Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+        for (const WandObservation* o : by_frame[f]) {
+          const Camera& cam = p.cameras[o->camera];
+          Eigen::Vector2d px;
+          Eigen::Matrix<double, 2, 3> J;
+          if (!cam.intrinsics.ProjectCam(cam.pose.CamFromWorld(ends[e]), &px, &J)) continue;
+          const Eigen::Matrix<double, 2, 3> Jw = J * cam.pose.R();
+          info += Jw.transpose() * Jw;
+        }
+        var += dir.dot(info.ldlt().solve(dir));
+      }
+      expected_var.push_back(var);
+    }
+    if (!lengths.empty()) {
+      double mean = 0, var = 0;
+      for (double l : lengths) mean += l;
+      mean /= lengths.size();
+      for (double l : lengths) var += (l - mean) * (l - mean);
+      var /= std::max<size_t>(1, lengths.size() - 1);
+      s.wand_length_mean_mm = 1000 * mean;
+      s.wand_length_std_mm = 1000 * std::sqrt(var);
+      // Per-axis sigma from the residuals: E|e|^2 = 2 sigma^2 (1 - p/r).
+      const double r = std::max(1, bs.residuals);
+      const double sigma = bs.rms_px / std::sqrt(2.0 * std::max(1e-3, 1.0 - double(bs.parameters) / r));
+      double ev = 0;
+      for (double v : expected_var) ev += v;
+      s.wand_length_noise_std_mm = 1000 * sigma * std::sqrt(ev / expected_var.size());
+    }
+  }
+  *rig = out;
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return s;
+}
+
+}  // namespace mocap::calib

@@ -1,0 +1,51 @@
+// The calibrate and synth commands end to end through the `mocap` binary: exit codes,
+// outputs written, errors named.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "calibrate/geometry.h"
+#include "formats/rig_json.h"
+#include "test_util.h"
+
+namespace mocap::calib {
+namespace {
+
+constexpr double kCentreTolM = 0.001;  // 600-frame wave through the CLI
+
+int RunCli(const std::string& args) {
+  const int rc = std::system((std::string(MOCAP_CLI) + " " + args + " > /dev/null 2>&1").c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+TEST(CalibrateCli, WandWaveToRigAndFloor) {
+  if (!std::filesystem::exists(MOCAP_CLI)) GTEST_SKIP() << "mocap binary not built";
+  mocap::testing::TempDir tmp("calib-cli");
+  ASSERT_EQ(RunCli("synth wand --out " + (tmp / "wave") + " --wand 0.2,0.3 --frames 600"), 0);
+  ASSERT_EQ(RunCli("calibrate rig " + (tmp / "wave") + " --wand 0.2,0.3 --out " + (tmp / "rig.json") +
+                " --report " + (tmp / "r.json") + " --plots " + (tmp / "plots")),
+            0);
+  EXPECT_TRUE(std::filesystem::exists(tmp / "r.json"));
+  EXPECT_TRUE(std::filesystem::exists(tmp / "plots/cam0_residuals.png"));
+  const Rig est = ReadRigJson(tmp / "rig.json").rig;
+  const Rig truth = ReadRigJson(tmp / "wave/truth/rig.json").rig;
+  EXPECT_LT(CompareRigs(est, truth, false).max_centre_error_m, kCentreTolM);
+  // Usage errors exit 2, failures 1 without leaving an output behind.
+  EXPECT_EQ(RunCli("calibrate rig " + (tmp / "wave") + " --out " + (tmp / "x.json")), 2);
+  EXPECT_EQ(RunCli("calibrate rig " + (tmp / "wave") + " --wand 0.2,0.3 --intrinsics " + (tmp / "none.json") +
+                " --out " + (tmp / "x.json")),
+            1);
+  EXPECT_FALSE(std::filesystem::exists(tmp / "x.json"));
+  ASSERT_EQ(RunCli("synth lframe --out " + (tmp / "lf") + " --lframe lframe4 --frames 120"), 0);
+  ASSERT_EQ(RunCli("calibrate floor " + (tmp / "lf") + " --rig " + (tmp / "lf/rig.json") + " --lframe lframe4 --out " +
+                (tmp / "floor.json")),
+            0);
+  const Rig fl = ReadRigJson(tmp / "floor.json").rig;
+  const Rig ft = ReadRigJson(tmp / "lf/truth/rig.json").rig;
+  for (int c = 0; c < ft.size(); ++c)
+    EXPECT_LT((fl.cameras[c].pose.CentreInWorld() - ft.cameras[c].pose.CentreInWorld()).norm(), 0.002);
+}
+
+}  // namespace
+}  // namespace mocap::calib

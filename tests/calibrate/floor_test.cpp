@@ -1,0 +1,84 @@
+// Floor and L-frame: a rig in an arbitrary frame is brought back to the true world by an
+// L-frame or floor markers seen by its cameras.
+#include <gtest/gtest.h>
+
+#include "calibrate/floor.h"
+#include "core/error.h"
+#include "core/rotation.h"
+#include "data-synth/rig.h"
+#include "data-synth/wand.h"
+
+namespace mocap::calib {
+namespace {
+
+constexpr double kCentreTolM = 0.002;    // camera centres after the floor step, vs truth
+constexpr double kAngleTolDeg = 0.05;    // camera orientations
+constexpr double kFitTolMm = 1.0;        // layout fit residual at 0.1 px noise
+constexpr int kFrames = 240;             // two seconds of a static L-frame at 120 fps
+
+synth::StaticMarkersOptions Frames() {
+  synth::StaticMarkersOptions o;
+  o.frames = kFrames;
+  return o;
+}
+
+// The truth moved by an arbitrary rigid transform: what a wand calibration gives.
+Rig Displaced(const Rig& truth) {
+  Rig r = truth;
+  Similarity s;
+  s.R = RodriguesToMatrix(Eigen::Vector3d(0.3, -0.2, 1.1));
+  s.t = Eigen::Vector3d(0.4, -1.2, 2.0);
+  TransformRig(s, &r);
+  return r;
+}
+
+void ExpectMatchesTruth(const Rig& est, const Rig& truth) {
+  for (int c = 0; c < truth.size(); ++c) {
+    EXPECT_LT((est.cameras[c].pose.CentreInWorld() - truth.cameras[c].pose.CentreInWorld()).norm(), kCentreTolM)
+        << truth.cameras[c].name;
+    EXPECT_LT(Rad2Deg(RotationAngle(est.cameras[c].pose.R(), truth.cameras[c].pose.R())), kAngleTolDeg);
+  }
+}
+
+class LFrame : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(LFrame, RecoversTheWorld) {
+  const Rig truth = synth::MakeStudioRig();
+  FloorOptions opt;
+  opt.layout = LFrameLayout::Parse(GetParam());
+  const Detections det = synth::SynthesizeStaticMarkers(truth, opt.layout.markers, Frames());
+  Rig rig = Displaced(truth);
+  const FloorSummary s = SetFloorFromLFrame(det, opt, &rig);
+  EXPECT_LT(s.fit_rms_mm, kFitTolMm);
+  ExpectMatchesTruth(rig, truth);
+}
+
+INSTANTIATE_TEST_SUITE_P(Layouts, LFrame, ::testing::Values("cs200", "lframe4", "0,0,0.01;0.4,0,0.01;0,0.25,0.01;0.1,0.1,0.05"));
+
+TEST(Floor, PlaneFromFloorMarkers) {
+  const Rig truth = synth::MakeStudioRig();
+  FloorOptions opt;
+  std::vector<Eigen::Vector3d> pts = {{-0.5, -0.4, opt.marker_radius}, {0.6, -0.3, opt.marker_radius},
+                                      {0.2, 0.7, opt.marker_radius}, {-0.4, 0.5, opt.marker_radius}};
+  const Detections det = synth::SynthesizeStaticMarkers(truth, pts, Frames());
+  Rig rig = Displaced(truth);
+  const FloorSummary s = SetFloorFromMarkers(det, opt, &rig);
+  EXPECT_LT(s.fit_rms_mm, kFitTolMm);
+  // Only the floor is fixed: heights and tilt match, the rotation about Z is free.
+  for (int c = 0; c < truth.size(); ++c) {
+    EXPECT_NEAR(rig.cameras[c].pose.CentreInWorld().z(), truth.cameras[c].pose.CentreInWorld().z(), kCentreTolM);
+  }
+}
+
+TEST(Floor, MissingLFrameIsAClearError) {
+  const Rig truth = synth::MakeStudioRig();
+  FloorOptions opt;
+  opt.layout = LFrameLayout::Parse("lframe4");
+  // Only three markers present.
+  const Detections det = synth::SynthesizeStaticMarkers(truth, {{0, 0, 0.01}, {0.2, 0, 0.01}, {0, 0.3, 0.01}}, {});
+  Rig rig = truth;
+  EXPECT_THROW(SetFloorFromLFrame(det, opt, &rig), Error);
+}
+
+}  // namespace
+}  // namespace mocap::calib

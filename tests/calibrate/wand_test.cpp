@@ -1,0 +1,191 @@
+// Wand calibration against the ground truth of synthetic wand waves: accuracy of the
+// poses, the residuals against their statistical floor, robustness to outliers and
+// missing detections, and clear errors on degenerate input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+
+#include "calibrate/geometry.h"
+#include "calibrate/wand.h"
+#include "core/error.h"
+#include "core/rotation.h"
+#include "data-synth/rig.h"
+#include "data-synth/wand.h"
+
+namespace mocap::calib {
+namespace {
+
+constexpr double kNoisePx = 0.1;          // centroid noise per axis
+constexpr double kFloorTolerance = 0.05;  // RMS within 5% of the statistical floor
+// Accuracy held for the short default runs (600 frames); the 3000-frame figures of
+// docs/calibration.md come from the long test below.
+constexpr double kCentreTolShortM = 0.0005;
+constexpr double kAngleTolShortDeg = 0.01;
+constexpr double kCentreTolTwoMarkerShortM = 0.001;
+constexpr double kCentreTolLongM = 0.0002;
+constexpr double kAngleTolLongDeg = 0.005;
+constexpr double kWandStdExcess = 1.05;  // wand length scatter over what noise alone gives
+
+// RMS of 2D errors expected at the optimum: each axis sigma * sqrt(1 - p/r).
+double StatisticalFloor(const WandSummary& s) {
+  const double r = 2.0 * s.observations;
+  return std::sqrt(2.0) * kNoisePx * std::sqrt(1.0 - s.parameters / r);
+}
+
+Rig IntrinsicsOnly(const Rig& truth) {
+  Rig r = truth;
+  for (Camera& c : r.cameras) {
+    c.has_pose = false;
+    c.pose = CameraPose();
+  }
+  return r;
+}
+
+struct Outcome {
+  WandSummary summary;
+  RigComparison cmp;
+};
+
+Outcome RunWave(int frames, std::vector<double> spacings, double missing, double outliers,
+            uint64_t seed = 7) {
+  const Rig truth = synth::MakeStudioRig();
+  synth::WandWaveOptions wo;
+  wo.frames = frames;
+  wo.spacings = spacings;
+  wo.noise_px = kNoisePx;
+  wo.missing_fraction = missing;
+  wo.outlier_fraction = outliers;
+  wo.seed = seed;
+  const synth::WandWave wave = synth::SynthesizeWandWave(truth, wo);
+  WandOptions opt;
+  opt.wand.spacings = spacings;
+  Rig rig = IntrinsicsOnly(truth);
+  Outcome out;
+  out.summary = CalibrateRigFromWand(wave.detections, opt, &rig);
+  out.cmp = CompareRigs(rig, truth, /*with_scale=*/false);
+  return out;
+}
+
+void ExpectAccurate(const Outcome& o, double centre_tol_m, double angle_tol_deg) {
+  const double floor = StatisticalFloor(o.summary);
+  EXPECT_NEAR(o.summary.rms_px, floor, kFloorTolerance * floor);
+  EXPECT_LT(o.cmp.max_centre_error_m, centre_tol_m);
+  EXPECT_LT(Rad2Deg(o.cmp.max_angle_error_rad), angle_tol_deg);
+  // The free triangulation's length scatter is bounded below by the centroid noise; a
+  // good calibration adds nothing to it.
+  EXPECT_LT(o.summary.wand_length_std_mm, kWandStdExcess * o.summary.wand_length_noise_std_mm);
+  for (double e : o.cmp.centre_error_m) EXPECT_TRUE(std::isfinite(e));
+  std::printf("rms %.5f px (floor %.5f), centres max %.4f mm, angle max %.5f deg, wand %.3f +- %.3f mm (noise alone %.3f), %.2f s\n",
+              o.summary.rms_px, floor, 1000 * o.cmp.max_centre_error_m,
+              Rad2Deg(o.cmp.max_angle_error_rad), o.summary.wand_length_mean_mm,
+              o.summary.wand_length_std_mm, o.summary.wand_length_noise_std_mm, o.summary.seconds);
+}
+
+TEST(WandCalibration, ThreeMarkerWandReachesTheFloor) {
+  ExpectAccurate(RunWave(600, {0.2, 0.3}, 0, 0), kCentreTolShortM, kAngleTolShortDeg);
+}
+
+TEST(WandCalibration, TwoMarkerWand) {
+  // Two markers give a frame 4 equations fewer than three: looser in the short run.
+  ExpectAccurate(RunWave(600, {0.5}, 0, 0), kCentreTolTwoMarkerShortM, kAngleTolShortDeg);
+}
+
+TEST(WandCalibration, OutliersAndMissing) {
+  const Outcome o = RunWave(600, {0.2, 0.3}, 0.05, 0.02);
+  ExpectAccurate(o, kCentreTolShortM, kAngleTolShortDeg);
+  int dropped = 0;
+  for (const auto& c : o.summary.cameras) dropped += c.outliers;
+  EXPECT_GT(dropped, 0);
+}
+
+// The figures of docs/calibration.md: studio-8, 3000 frames. Runs when
+// MOCAP_LONG_TESTS is set (or with --gtest_also_run_disabled_tests).
+TEST(WandCalibration, DISABLED_Studio8Full) {
+  ExpectAccurate(RunWave(3000, {0.2, 0.3}, 0, 0), kCentreTolLongM, kAngleTolLongDeg);
+  ExpectAccurate(RunWave(3000, {0.2, 0.3}, 0.05, 0.02), kCentreTolLongM, kAngleTolLongDeg);
+}
+
+}  // namespace
+}  // namespace mocap::calib
+
+namespace mocap::calib {
+namespace {
+
+synth::WandWave SmallWave(const Rig& truth, uint64_t seed = 3) {
+  synth::WandWaveOptions wo;
+  wo.frames = 300;
+  wo.spacings = {0.5};
+  wo.seed = seed;
+  return synth::SynthesizeWandWave(truth, wo);
+}
+
+std::string ErrorOf(const Detections& det, const Rig& truth) {
+  WandOptions opt;
+  opt.wand.spacings = {0.5};
+  Rig rig = IntrinsicsOnly(truth);
+  try {
+    CalibrateRigFromWand(det, opt, &rig);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(WandDegenerate, CameraThatSeesNothingIsNamed) {
+  const Rig truth = synth::MakeStudioRig();
+  synth::WandWave w = SmallWave(truth);
+  for (auto& f : w.detections.frames) f[5].clear();
+  EXPECT_NE(ErrorOf(w.detections, truth).find("'cam5' never saw the wand"), std::string::npos);
+}
+
+TEST(WandDegenerate, TooFewViewsIsNamed) {
+  const Rig truth = synth::MakeStudioRig();
+  synth::WandWave w = SmallWave(truth);
+  for (int f = 10; f < w.detections.num_frames(); ++f) w.detections.frames[f][2].clear();
+  EXPECT_NE(ErrorOf(w.detections, truth).find("'cam2' saw the wand in only"), std::string::npos);
+}
+
+TEST(WandDegenerate, PointsOnALineAreRejected) {
+  const Rig truth = synth::MakeStudioRig();
+  // The wand slides along one straight line without turning.
+  Detections det;
+  det.Resize(200, truth.size());
+  for (int f = 0; f < 200; ++f) {
+    const Eigen::Vector3d c(-1.0 + f * 0.01, 0.2, 1.0), d(0, 0, 1);
+    for (int ci = 0; ci < truth.size(); ++ci)
+      for (double o : {-0.25, 0.25}) {
+        Eigen::Vector2d px;
+        if (truth.cameras[ci].Project(c + o * d, &px) && truth.cameras[ci].InImage(px))
+          det.frames[f][ci].push_back({px.x(), px.y(), 10, 100});
+      }
+  }
+  const std::string e = ErrorOf(det, truth);
+  EXPECT_NE(e.find("camera '"), std::string::npos) << e;
+  EXPECT_NE(e.find("line"), std::string::npos) << e;
+}
+
+TEST(WandRefine, BumpedCameraIsReposed) {
+  const Rig truth = synth::MakeStudioRig();
+  synth::WandWaveOptions wo;
+  wo.frames = 600;
+  wo.spacings = {0.2, 0.3};
+  wo.noise_px = kNoisePx;
+  const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
+  Rig old = truth;
+  // Camera 3 was knocked by 2 degrees.
+  old.cameras[3].pose.rvec += Eigen::Vector3d(0.02, -0.025, 0.01);
+  WandOptions opt;
+  opt.wand.spacings = wo.spacings;
+  opt.refine_existing = true;
+  const WandSummary s = CalibrateRigFromWand(w.detections, opt, &old);
+  const RigComparison c = CompareRigs(old, truth, false);
+  EXPECT_LT(c.max_centre_error_m, kCentreTolShortM);
+  EXPECT_LT(Rad2Deg(c.max_angle_error_rad), kAngleTolShortDeg);
+  bool named = false;
+  for (const auto& m : s.warnings) named |= m.find("'cam3' had moved") != std::string::npos;
+  EXPECT_TRUE(named);
+}
+
+}  // namespace
+}  // namespace mocap::calib
