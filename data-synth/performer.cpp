@@ -171,9 +171,9 @@ Motion MakePerformance(const Skeleton& s, const PerformanceOptions& o) {
   }
   // Setting the pelvis so that the lowest sole point touches the floor makes its height
   // kink wherever the lowest point changes (heel to toe, foot to foot). Real motion is
-  // smooth: smooth the height (Gaussian, sigma 4 frames at 120 fps) and raise the whole
+  // smooth: smooth the height (Gaussian, sigma 3 frames at 120 fps) and raise the whole
   // take by the largest remaining penetration, so no foot goes below the floor.
-  const double sigma = 4.0 * o.fps / 120.0;
+  const double sigma = 3.0 * o.fps / 120.0;
   const int half = static_cast<int>(std::ceil(3 * sigma));
   std::vector<double> smooth(frames);
   for (int f = 0; f < frames; ++f) {

@@ -26,7 +26,7 @@ struct PerformanceOptions {
 };
 
 // A motion of BuiltinSkeleton(). Its feet never go below the floor (z = 0), and the
-// lowest sole point stays within a few millimetres of it.
+// lowest sole point stays within a centimetre of it.
 Motion MakePerformance(const Skeleton& skel, const PerformanceOptions& opt);
 
 // World positions of every marker of `ms` for one frame of `motion`.

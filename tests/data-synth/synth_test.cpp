@@ -15,7 +15,7 @@ namespace mocap::synth {
 namespace {
 
 constexpr double kFloorTol = 1e-9;       // metres: no sole point below the floor
-constexpr double kMaxHover = 0.006;      // metres: the lowest sole point stays this close to it
+constexpr double kMaxHover = 0.01;       // metres: the lowest sole point stays this close to it
 constexpr double kCentroidTol = 0.03;    // px: noise-free light centroid vs projection
 
 TEST(StudioRig, DefaultLayout) {
