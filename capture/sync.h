@@ -1,0 +1,57 @@
+// Frame matching across cameras by timestamp. Frame index k of a session is the instant
+// t0 + k / fps on the host clock, t0 being the first frame of the recording. Each
+// camera's frames are placed relative to its previous frame (so that a camera running
+// half a period out of phase does not alternate between two indices), and every frame
+// farther than the tolerance from its index's instant is flagged out of sync. Two
+// frames of one camera falling on one index make the later one a duplicate.
+// AnalyzeSync then says, once the frames are placed, which of them are out of sync with
+// the other cameras' frames of the same index.
+#pragma once
+#include <cstdint>
+#include <mutex>
+#include <vector>
+
+namespace mocap::capture {
+
+class FrameMatcher {
+ public:
+  FrameMatcher(int cameras, double fps, double tolerance_s);
+
+  struct Match {
+    int64_t frame = -1;      // the session frame index (negative: before the recording)
+    double deviation_s = 0;  // frame time minus its index's instant
+    bool out_of_sync = false;
+    bool duplicate = false;  // this camera already has a frame at this index
+  };
+  // Sets the instant of frame 0 (host clock). Without it the first frame assigned sets it.
+  void SetStart(uint64_t t0_ns);
+  // Thread-safe; call in each camera's arrival order.
+  Match Assign(int camera, uint64_t time_ns);
+
+  double period_s() const { return period_; }
+  double tolerance_s() const { return tol_; }
+
+ private:
+  std::mutex mu_;
+  double period_, tol_;
+  bool have_t0_ = false;
+  uint64_t t0_ = 0;
+  struct Cam {
+    bool any = false;
+    uint64_t last_t = 0;
+    int64_t last_frame = 0;
+  };
+  std::vector<Cam> cams_;
+};
+
+// Out-of-sync figures of a recording. times[c][k] is camera c's host timestamp of frame
+// k (0: no frame). A frame is out of sync when it is farther than `tolerance_s` from the
+// median of the other cameras' frames of its index; frames no other camera has are not
+// judged.
+struct SyncStats {
+  std::vector<int64_t> out_of_sync;     // per camera
+  std::vector<double> max_deviation_ms; // per camera, from the others' median
+};
+SyncStats AnalyzeSync(const std::vector<std::vector<uint64_t>>& times, double tolerance_s);
+
+}  // namespace mocap::capture

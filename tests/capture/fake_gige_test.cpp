@@ -1,0 +1,243 @@
+// Recording from real GigE Vision cameras over the real protocol: two
+// arv-fake-gv-camera-0.8 processes on 127.0.0.1 and 127.0.0.2 inside a network namespace
+// of the test's own, recorded with `mocap capture record --cameras all`. Skips (saying
+// why) where root, iproute2 or aravis-tools are missing.
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "capture/frame_store.h"
+#include "capture/session_frames.h"
+#include "formats/image_io.h"
+#include "formats/session.h"
+#include "process_util.h"
+#include "test_util.h"
+
+namespace mocap::capture {
+namespace {
+
+namespace fs = std::filesystem;
+using mocap::testing::FakeCameraNet;
+using mocap::testing::TempDir;
+using nlohmann::json;
+
+constexpr double kFps = 20;
+constexpr double kPeriodS = 1.0 / kFps;
+constexpr double kToleranceS = 0.25 * kPeriodS;  // the recorder's default
+
+std::string ReadText(const std::string& p) {
+  std::ifstream in(p);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+class FakeGigE : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    net_ = std::make_unique<FakeCameraNet>();
+    if (!net_->skip().empty()) GTEST_SKIP() << "fake GigE Vision cameras: " << net_->skip();
+    dir_ = std::make_unique<TempDir>("gige");
+    cam_pid_[0] = net_->StartCamera("127.0.0.1", "MOCAPGV01", *dir_ / "fake1.log");
+    cam_pid_[1] = net_->StartCamera("127.0.0.2", "MOCAPGV02", *dir_ / "fake2.log");
+    ASSERT_GT(cam_pid_[0], 0);
+    ASSERT_GT(cam_pid_[1], 0);
+    // Wait until discovery sees both (the fake cameras take a moment to bind).
+    for (int i = 0; i < 20 && listed_.size() < 2; ++i) {
+      const auto r = net_->RunInside(std::string(MOCAP_CLI) + " capture list --no-synthetic --json");
+      listed_.clear();
+      try {
+        for (const auto& c : json::parse(r.output.substr(r.output.find('['))))
+          if (c["serial"] == "MOCAPGV01" || c["serial"] == "MOCAPGV02") listed_.push_back(c);
+      } catch (const std::exception&) {
+      }
+    }
+    ASSERT_EQ(listed_.size(), 2u) << "fake cameras not discovered";
+  }
+
+  std::string Record(const std::string& args) {
+    return std::string(MOCAP_CLI) + " capture record --cameras all " + args;
+  }
+
+  // Every camera's entries in frame order.
+  static std::vector<std::vector<StoreEntry>> ByCamera(const FrameStoreReader& r) {
+    std::vector<std::vector<StoreEntry>> out(r.cameras().size());
+    for (const StoreEntry& e : r.entries()) out[size_t(e.meta.camera)].push_back(e);
+    for (auto& v : out)
+      std::sort(v.begin(), v.end(),
+                [](const StoreEntry& a, const StoreEntry& b) { return a.meta.frame < b.meta.frame; });
+    return out;
+  }
+
+  // Ids consecutive, timestamps increasing one period apart (within the tolerance).
+  static void CheckStream(const std::vector<StoreEntry>& v, int frames) {
+    ASSERT_EQ(int(v.size()), frames);
+    for (int k = 0; k < frames; ++k) {
+      EXPECT_EQ(v[size_t(k)].meta.frame, k);
+      if (k == 0) continue;
+      const FrameMeta &a = v[size_t(k - 1)].meta, &b = v[size_t(k)].meta;
+      EXPECT_EQ(b.frame_id, a.frame_id + 1) << "frame " << k;
+      EXPECT_GT(b.device_time_ns, a.device_time_ns) << "frame " << k;
+      const double dt = double(b.host_time_ns - a.host_time_ns) * 1e-9;
+      EXPECT_NEAR(dt, kPeriodS, 2 * kToleranceS) << "frame " << k;
+    }
+  }
+
+  std::unique_ptr<FakeCameraNet> net_;
+  std::unique_ptr<TempDir> dir_;
+  pid_t cam_pid_[2] = {-1, -1};
+  std::vector<json> listed_;
+};
+
+TEST_F(FakeGigE, ListShowsBothCamerasWithIdAndSerial) {
+  std::sort(listed_.begin(), listed_.end(),
+            [](const json& a, const json& b) { return a["serial"] < b["serial"]; });
+  EXPECT_EQ(listed_[0]["interface"], "aravis");
+  EXPECT_EQ(listed_[0]["id"], "aravis:Aravis-Fake-MOCAPGV01");
+  EXPECT_EQ(listed_[0]["address"], "127.0.0.1");
+  EXPECT_EQ(listed_[1]["address"], "127.0.0.2");
+  EXPECT_EQ(listed_[1]["protocol"], "GigEVision");
+  const auto r = net_->RunInside(std::string(MOCAP_CLI) + " capture list --no-synthetic");
+  EXPECT_EQ(r.status, 0);
+  EXPECT_NE(r.output.find("MOCAPGV02"), std::string::npos) << r.output;
+}
+
+TEST_F(FakeGigE, RecordAllWithSoftwareTriggerIsComplete) {
+  const std::string session = *dir_ / "take";
+  const auto r = net_->RunInside(Record("--seconds 2 --fps 20 --trigger software --out " + session));
+  ASSERT_EQ(r.status, 0) << r.output;
+  const SessionInfo info = ReadSessionInfo(session);
+  EXPECT_EQ(info.frame_count, 40);
+  ASSERT_EQ(info.cameras, (std::vector<std::string>{"cam0", "cam1"}));
+  const json& cap = info.extra["capture"];
+  EXPECT_EQ(cap["state"], "complete");
+  EXPECT_EQ(cap["cameras"][0]["serial"], "MOCAPGV01");
+  EXPECT_EQ(cap["cameras"][1]["serial"], "MOCAPGV02");
+  for (const char* k : {"missing", "dropped_queue", "dropped_disk", "duplicates", "out_of_sync",
+                        "incomplete", "device_gaps"})
+    EXPECT_EQ(cap["totals"][k], 0) << k;
+  FrameStoreReader store(session);
+  const auto cams = ByCamera(store);
+  for (const auto& v : cams) CheckStream(v, 40);
+  // Triggered together: the two cameras' frames of one index arrive together.
+  for (int k = 0; k < 40; ++k) {
+    const double d = (double(cams[0][size_t(k)].meta.host_time_ns) -
+                      double(cams[1][size_t(k)].meta.host_time_ns)) * 1e-9;
+    EXPECT_LT(std::fabs(d), kToleranceS) << "frame " << k;
+  }
+  const Image img = store.Read(cams[1][5]);
+  EXPECT_EQ(img.width, 512);  // the fake camera's default Mono8 sensor
+  EXPECT_EQ(img.bits, 8);
+}
+
+TEST_F(FakeGigE, RecordAllFreeRunningDropsNothing) {
+  const std::string session = *dir_ / "take";
+  const auto r = net_->RunInside(Record("--seconds 2 --fps 20 --out " + session));
+  ASSERT_EQ(r.status, 0) << r.output;
+  const SessionInfo info = ReadSessionInfo(session);
+  EXPECT_EQ(info.frame_count, 40);
+  const json& cap = info.extra["capture"];
+  for (const char* k : {"missing", "dropped_queue", "dropped_disk", "duplicates", "incomplete",
+                        "device_gaps"})
+    EXPECT_EQ(cap["totals"][k], 0) << k;
+  FrameStoreReader store(session);
+  const auto cams = ByCamera(store);
+  for (size_t c = 0; c < cams.size(); ++c) {
+    CheckStream(cams[c], 40);
+  }
+  // Free-running cameras are not phase-locked: the frames of one index farther apart than
+  // the tolerance are counted out of sync, each camera's against the other's.
+  int apart = 0;
+  for (int k = 0; k < 40; ++k)
+    apart += std::fabs(double(cams[0][size_t(k)].meta.host_time_ns) -
+                       double(cams[1][size_t(k)].meta.host_time_ns)) * 1e-9 > kToleranceS;
+  EXPECT_EQ(cap["cameras"][0]["out_of_sync"], apart);
+  EXPECT_EQ(cap["cameras"][1]["out_of_sync"], apart);
+}
+
+TEST_F(FakeGigE, CameraKilledMidRecordingLeavesTheOtherReadable) {
+  const std::string session = *dir_ / "take";
+  const pid_t rec = net_->StartInside(
+      {MOCAP_CLI, "capture", "record", "--cameras", "all", "--seconds", "4", "--fps", "20",
+       "--stall-timeout", "1", "--out", session},
+      *dir_ / "record.log");
+  ASSERT_GT(rec, 0);
+  // Once camera 2 has recorded some frames, kill it.
+  bool going = false;
+  for (int i = 0; i < 200 && !going; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (!FrameStoreReader::Exists(session)) continue;
+    try {
+      FrameStoreReader r(session);
+      int n1 = 0;
+      for (const StoreEntry& e : r.entries()) n1 += e.meta.camera == 1;
+      going = n1 >= 15;
+    } catch (const Error&) {
+    }
+  }
+  ASSERT_TRUE(going) << ReadText(*dir_ / "record.log");
+  net_->Kill(cam_pid_[1], SIGKILL);
+  int st = 0;
+  ASSERT_TRUE(mocap::testing::WaitExit(rec, 30, &st)) << "recorder did not finish";
+  net_->Forget(rec);
+  const std::string log = ReadText(*dir_ / "record.log");
+  EXPECT_EQ(WEXITSTATUS(st), 1) << log;
+  EXPECT_NE(log.find("warning: camera cam1"), std::string::npos) << log;
+  EXPECT_NE(log.find("stopped answering"), std::string::npos) << log;
+  const SessionInfo info = ReadSessionInfo(session);
+  EXPECT_EQ(info.frame_count, 80);
+  const json& c = info.extra["capture"]["cameras"];
+  EXPECT_EQ(c[0]["status"], "ok");
+  EXPECT_EQ(c[0]["frames_written"], 80) << c[0].dump();
+  EXPECT_EQ(c[0]["missing"], 0) << c[0].dump();
+  EXPECT_EQ(c[1]["status"], "lost");
+  EXPECT_GE(c[1]["frames_written"].get<int>(), 15);
+  EXPECT_LT(c[1]["frames_written"].get<int>(), 80);
+  EXPECT_EQ(c[1]["missing"].get<int>(), 80 - c[1]["frames_written"].get<int>());
+  SessionFrames frames(session);
+  for (int k = 0; k < 80; ++k) ASSERT_FALSE(frames.Read(0, k).empty()) << k;
+}
+
+TEST_F(FakeGigE, RecorderKilledThenRecoverKeepsEveryWholeFrame) {
+  const std::string session = *dir_ / "take";
+  const pid_t rec = net_->StartInside(
+      {MOCAP_CLI, "capture", "record", "--cameras", "all", "--seconds", "20", "--fps", "20",
+       "--out", session},
+      *dir_ / "record.log");
+  ASSERT_GT(rec, 0);
+  bool enough = false;
+  for (int i = 0; i < 200 && !enough; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    if (!FrameStoreReader::Exists(session)) continue;
+    try {
+      enough = FrameStoreReader(session).entries().size() >= 40;
+    } catch (const Error&) {
+    }
+  }
+  ASSERT_TRUE(enough) << ReadText(*dir_ / "record.log");
+  net_->Kill(rec, SIGKILL);
+  EXPECT_EQ(ReadSessionInfo(session).extra["capture"]["state"], "recording");
+  size_t whole = 0;
+  int last_index = -1;
+  {
+    FrameStoreReader r(session);  // what was fully written when the recorder died
+    whole = r.entries().size();
+    last_index = r.frame_count() - 1;
+  }
+  const auto rr = mocap::testing::RunShell(std::string(MOCAP_CLI) + " session recover " + session);
+  ASSERT_EQ(rr.status, 0) << rr.output;
+  const SessionInfo info = ReadSessionInfo(session);
+  EXPECT_EQ(info.extra["capture"]["state"], "recovered");
+  EXPECT_EQ(info.frame_count, last_index + 1);
+  FrameStoreReader r(session);
+  ASSERT_EQ(r.entries().size(), whole);
+  EXPECT_EQ(r.valid_bytes(), r.file_bytes());
+  for (const StoreEntry& e : r.entries()) ASSERT_NO_THROW(r.Read(e));
+  // And the PNG export gives the same pixels.
+  const auto ex = mocap::testing::RunShell(std::string(MOCAP_CLI) + " session export-png " + session);
+  ASSERT_EQ(ex.status, 0) << ex.output;
+  const StoreEntry& e = r.entries()[whole / 2];
+  const Image png = ReadImage(FramePath(session, info.cameras[size_t(e.meta.camera)], e.meta.frame));
+  EXPECT_EQ(png.data, r.Read(e).data);
+}
+
+}  // namespace
+}  // namespace mocap::capture

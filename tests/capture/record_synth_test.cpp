@@ -1,0 +1,248 @@
+// Recording synthetic cameras: an 8-camera record and replay is bit-identical; faults
+// (a camera that stops, a full disk, a slow live consumer) end or degrade the recording
+// as documented, with every loss counted.
+#include <sys/mount.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <map>
+#include <mutex>
+
+#include "capture/crc32c.h"
+#include "capture/recorder.h"
+#include "capture/replay_source.h"
+#include "capture/session_frames.h"
+#include "capture/source.h"
+#include "capture/synth_source.h"
+#include "formats/session.h"
+#include "test_util.h"
+
+namespace mocap::capture {
+namespace {
+
+namespace fs = std::filesystem;
+using mocap::testing::TempDir;
+
+constexpr char kRig8[] = "ring:8:320x256";
+constexpr double kFps = 60;
+
+std::vector<std::unique_ptr<CameraSource>> SynthCameras(int n, bool realtime, const char* rig = kRig8) {
+  OpenOptions oo;
+  oo.synth_rig = rig;
+  oo.synth_realtime = realtime;
+  oo.synth_seconds = 2;
+  std::vector<std::unique_ptr<CameraSource>> cams;
+  for (int i = 0; i < n; ++i) cams.push_back(OpenCamera("synth:" + std::to_string(i), oo));
+  return cams;
+}
+
+TEST(RecordSynth, EightCamerasRecordAndReplayBitIdentical) {
+  TempDir d("rec8");
+  const std::string session = d / "take";
+  auto cams = SynthCameras(8, /*realtime=*/false);
+  RecordOptions o;
+  o.fps = kFps;
+  o.seconds = 0.5;
+  // The live tap sees exactly what goes to the disk queue: keep a checksum of each frame.
+  std::mutex mu;
+  std::map<std::pair<int, int64_t>, std::pair<uint32_t, int64_t>> seen;
+  o.live = [&](int cam, int64_t frame, const Frame& f) {
+    std::lock_guard<std::mutex> lock(mu);
+    seen[{cam, frame}] = {Crc32c(f.image.data.data(), f.image.data.size()), f.frame_id};
+  };
+  o.live_queue_frames = 1000;
+  const RecordSummary s = Record(session, cams, o);
+  ASSERT_EQ(s.ended, "complete") << s.message;
+  const int frames = int(std::llround(o.seconds * o.fps));
+  ASSERT_EQ(s.frame_count, frames);
+  for (const CameraReport& c : s.cameras) {
+    EXPECT_EQ(c.status, "ok") << c.name;
+    EXPECT_EQ(c.written, frames) << c.name;
+    EXPECT_EQ(c.missing + c.dropped_queue + c.duplicates + c.out_of_sync + c.device_gaps, 0)
+        << c.name;
+  }
+  const SessionInfo info = ReadSessionInfo(session);
+  EXPECT_EQ(info.frame_count, frames);
+  EXPECT_EQ(info.cameras.size(), 8u);
+  EXPECT_EQ(info.extra["capture"]["state"], "complete");
+  ASSERT_EQ(seen.size(), size_t(8 * frames));
+
+  // Replay every camera and compare with what was recorded and with a fresh rendering.
+  for (int c = 0; c < 8; ++c) {
+    auto replay = OpenReplayCamera(session, info.cameras[size_t(c)]);
+    SynthSourceOptions so;
+    so.rig = kRig8;
+    so.camera = c;
+    so.seconds = 2;
+    so.realtime = false;
+    auto fresh = OpenSynthCamera(so);
+    fresh->SetFrameRate(kFps);
+    replay->Start();
+    fresh->Start();
+    Frame rf, ff;
+    int64_t next_fresh = -1;
+    for (int k = 0; k < frames; ++k) {
+      ASSERT_EQ(replay->Grab(&rf, 1000), GrabStatus::kFrame) << c << " " << k;
+      const auto it = seen.find({c, k});
+      ASSERT_NE(it, seen.end());
+      EXPECT_EQ(Crc32c(rf.image.data.data(), rf.image.data.size()), it->second.first);
+      EXPECT_EQ(rf.frame_id, it->second.second);
+      // The synthetic camera renders frame id N the same way every time.
+      while (next_fresh < rf.frame_id) {
+        ASSERT_EQ(fresh->Grab(&ff, 1000), GrabStatus::kFrame);
+        next_fresh = ff.frame_id;
+      }
+      ASSERT_EQ(ff.image.data, rf.image.data) << "camera " << c << " frame " << k;
+    }
+    EXPECT_EQ(replay->Grab(&rf, 10), GrabStatus::kEnd);
+  }
+}
+
+// A camera that stops answering once it has delivered frame id `last_id`.
+class StallingSource : public CameraSource {
+ public:
+  StallingSource(std::unique_ptr<CameraSource> inner, int64_t last_id)
+      : inner_(std::move(inner)), last_id_(last_id) {}
+  CameraInfo info() const override { return inner_->info(); }
+  std::vector<Feature> Features() override { return inner_->Features(); }
+  void SetExposure(double v) override { inner_->SetExposure(v); }
+  void SetGain(double v) override { inner_->SetGain(v); }
+  void SetFrameRate(double v) override { inner_->SetFrameRate(v); }
+  double FrameRate() override { return inner_->FrameRate(); }
+  void SetRegion(int x, int y, int w, int h) override { inner_->SetRegion(x, y, w, h); }
+  void SetPixelFormat(const std::string& f) override { inner_->SetPixelFormat(f); }
+  void SetTrigger(TriggerMode m, const std::string& l) override { inner_->SetTrigger(m, l); }
+  bool HasTrigger(TriggerMode m) override { return inner_->HasTrigger(m); }
+  void SoftwareTrigger() override { inner_->SoftwareTrigger(); }
+  void Start() override { inner_->Start(); }
+  void Stop() override { inner_->Stop(); }
+  GrabStatus Grab(Frame* f, int timeout_ms, std::string* e) override {
+    if (stopped_) {
+      usleep(useconds_t(timeout_ms) * 1000);
+      return GrabStatus::kTimeout;
+    }
+    const GrabStatus g = inner_->Grab(f, timeout_ms, e);
+    if (g == GrabStatus::kFrame && f->frame_id >= last_id_) stopped_ = true;
+    return g;
+  }
+
+ private:
+  std::unique_ptr<CameraSource> inner_;
+  int64_t last_id_;
+  bool stopped_ = false;
+};
+
+TEST(RecordSynth, CameraThatStopsIsReportedAndTheOthersGoOn) {
+  TempDir d("rec-stall");
+  const std::string session = d / "take";
+  auto cams = SynthCameras(3, /*realtime=*/true, "ring:3:160x128");
+  cams[1] = std::make_unique<StallingSource>(std::move(cams[1]), 29);
+  RecordOptions o;
+  o.fps = 50;
+  o.seconds = 1.5;
+  o.stall_timeout_s = 0.4;
+  const RecordSummary s = Record(session, cams, o);
+  ASSERT_EQ(s.ended, "complete") << s.message;
+  EXPECT_EQ(s.frame_count, 75);
+  EXPECT_EQ(s.cameras[0].status, "ok");
+  EXPECT_EQ(s.cameras[2].status, "ok");
+  EXPECT_EQ(s.cameras[1].status, "lost");
+  EXPECT_NE(s.cameras[1].message.find("stopped answering"), std::string::npos);
+  // Every frame it delivered in the recording is there, up to its last (id 29).
+  {
+    FrameStoreReader store(session);
+    std::vector<int64_t> ids;
+    for (const StoreEntry& e : store.entries())
+      if (e.meta.camera == 1) ids.push_back(e.meta.frame_id);
+    ASSERT_FALSE(ids.empty());
+    EXPECT_EQ(ids.back(), 29);
+    for (size_t i = 1; i < ids.size(); ++i) EXPECT_EQ(ids[i], ids[i - 1] + 1);
+    EXPECT_EQ(int64_t(ids.size()), s.cameras[1].written);
+    EXPECT_GT(s.cameras[1].written, 15);
+  }
+  EXPECT_EQ(s.cameras[1].missing, 75 - s.cameras[1].written);
+  for (int c : {0, 2}) {
+    EXPECT_EQ(s.cameras[size_t(c)].written + s.cameras[size_t(c)].device_gaps, 75);
+  }
+  const SessionInfo info = ReadSessionInfo(session);
+  EXPECT_EQ(info.extra["capture"]["cameras"][1]["status"], "lost");
+  SessionFrames frames(session);
+  int have = 0;
+  for (int k = 0; k < frames.frame_count(); ++k) have += frames.Has(0, k);
+  EXPECT_EQ(have, s.cameras[0].written);
+}
+
+TEST(RecordSynth, SlowLiveConsumerDropsAreCountedAndTheRecordingIsWhole) {
+  TempDir d("rec-live");
+  auto cams = SynthCameras(2, /*realtime=*/true, "ring:2:160x128");
+  RecordOptions o;
+  o.fps = 100;
+  o.seconds = 0.5;
+  o.live_queue_frames = 2;
+  std::atomic<int> got{0};
+  o.live = [&](int, int64_t, const Frame&) {
+    usleep(30000);  // far slower than 200 frames/s
+    ++got;
+  };
+  const RecordSummary s = Record(d / "take", cams, o);
+  ASSERT_EQ(s.ended, "complete");
+  int64_t live_dropped = 0;
+  for (const CameraReport& c : s.cameras) {
+    live_dropped += c.live_dropped;
+    EXPECT_EQ(c.written + c.device_gaps, 50) << c.name;
+    EXPECT_EQ(c.dropped_queue, 0);
+  }
+  EXPECT_GT(live_dropped, 0);
+  EXPECT_EQ(got + live_dropped, 100 - s.cameras[0].device_gaps - s.cameras[1].device_gaps);
+}
+
+TEST(RecordSynth, FullDiskEndsTheRecordingWithASession) {
+  if (::geteuid() != 0) GTEST_SKIP() << "needs root to mount a small tmpfs";
+  TempDir d("rec-full");
+  const std::string mnt = d / "mnt";
+  fs::create_directories(mnt);
+  if (::mount("tmpfs", mnt.c_str(), "tmpfs", 0, "size=4m") != 0)
+    GTEST_SKIP() << "cannot mount a tmpfs here";
+  struct Unmount {
+    std::string p;
+    ~Unmount() { ::umount2(p.c_str(), MNT_DETACH); }
+  } unmount{mnt};
+  auto cams = SynthCameras(2, /*realtime=*/false, "ring:2:320x256");
+  RecordOptions o;
+  o.fps = 60;
+  o.seconds = 5;  // 600 frames of 80 kB: far more than 4 MB
+  const RecordSummary s = Record(mnt + "/take", cams, o);
+  EXPECT_EQ(s.ended, "disk-full");
+  EXPECT_TRUE(s.disk_full);
+  EXPECT_NE(s.message.find("disk full"), std::string::npos) << s.message;
+  const SessionInfo info = ReadSessionInfo(mnt + "/take");
+  EXPECT_EQ(info.extra["capture"]["state"], "disk-full");
+  EXPECT_EQ(info.frame_count, s.frame_count);
+  EXPECT_GT(s.frame_count, 5);
+  SessionFrames frames(mnt + "/take");
+  int64_t readable = 0;
+  for (int c = 0; c < 2; ++c)
+    for (int k = 0; k < frames.frame_count(); ++k)
+      if (frames.Has(c, k)) {
+        EXPECT_FALSE(frames.Read(c, k).empty());
+        ++readable;
+      }
+  EXPECT_EQ(readable, s.cameras[0].written + s.cameras[1].written);
+  EXPECT_GT(s.cameras[0].dropped_disk + s.cameras[1].dropped_disk, 0);
+}
+
+TEST(RecordSynth, RefusesAnExistingSessionAndBadOptions) {
+  TempDir d("rec-bad");
+  auto cams = SynthCameras(1, false, "ring:1:64x64");
+  RecordOptions o;
+  o.seconds = 0.05;
+  o.fps = 100;
+  ASSERT_EQ(Record(d / "take", cams, o).ended, "complete");
+  auto again = SynthCameras(1, false, "ring:1:64x64");
+  EXPECT_THROW(Record(d / "take", again, o), Error);
+  o.fps = -1;
+  EXPECT_THROW(Record(d / "other", again, o), UsageError);
+}
+
+}  // namespace
+}  // namespace mocap::capture

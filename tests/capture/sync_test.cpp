@@ -1,0 +1,85 @@
+// Timestamp matching across cameras and the bounded queue between stages.
+#include "capture/sync.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "capture/bounded_queue.h"
+
+namespace mocap::capture {
+namespace {
+
+constexpr double kFps = 100.0;
+constexpr uint64_t kPeriodNs = 10000000;  // 1 / kFps
+constexpr uint64_t kT0 = 1000000000000ull;
+
+TEST(FrameMatcher, JitteredFramesLandOnTheirIndex) {
+  FrameMatcher m(2, kFps, 0.25 / kFps);
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> jitter(-1000000, 1000000);  // +-1 ms
+  for (int k = 0; k < 200; ++k) {
+    for (int c = 0; c < 2; ++c) {
+      const auto r = m.Assign(c, kT0 + uint64_t(k) * kPeriodNs + uint64_t(jitter(rng) + 1000000));
+      EXPECT_EQ(r.frame, k);
+      EXPECT_FALSE(r.duplicate);
+      EXPECT_FALSE(r.out_of_sync);
+    }
+  }
+}
+
+TEST(FrameMatcher, GapsDuplicatesAndOutOfSyncAreTold) {
+  FrameMatcher m(2, kFps, 0.25 / kFps);
+  m.SetStart(kT0);
+  EXPECT_EQ(m.Assign(0, kT0).frame, 0);
+  EXPECT_EQ(m.Assign(0, kT0 + kPeriodNs).frame, 1);
+  EXPECT_EQ(m.Assign(0, kT0 + 4 * kPeriodNs).frame, 4);  // frames 2, 3 lost
+  const auto dup = m.Assign(0, kT0 + 4 * kPeriodNs + kPeriodNs / 5);
+  EXPECT_TRUE(dup.duplicate);
+  EXPECT_EQ(dup.frame, 4);
+  // Camera 1 runs 4 ms late: same indices, out of sync beyond the 2.5 ms tolerance.
+  const auto late = m.Assign(1, kT0 + 4000000);
+  EXPECT_EQ(late.frame, 0);
+  EXPECT_TRUE(late.out_of_sync);
+  EXPECT_NEAR(late.deviation_s, 0.004, 1e-9);
+  // Frames from before the start are before the recording.
+  EXPECT_LT(m.Assign(1, kT0 - 3 * kPeriodNs).frame, 1);
+}
+
+TEST(FrameMatcher, CameraHalfAPeriodOutOfPhaseDoesNotAlternate) {
+  // Jitter around a phase of exactly half a period would make plain rounding flip
+  // between two indices; placing each frame after the camera's previous one does not.
+  FrameMatcher m(2, kFps, 0.6 / kFps);
+  m.SetStart(kT0);
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> jitter(-300000, 300000);
+  int64_t last = -1;
+  for (int k = 0; k < 300; ++k) {
+    const auto r = m.Assign(1, kT0 + uint64_t(k) * kPeriodNs + kPeriodNs / 2 + uint64_t(jitter(rng) + 300000) - 300000);
+    EXPECT_FALSE(r.duplicate) << k;
+    if (last >= 0) EXPECT_EQ(r.frame, last + 1) << k;
+    last = r.frame;
+  }
+}
+
+TEST(BoundedQueue, RefusesWhenFullAndKeepsOrder) {
+  BoundedQueue<int> q(3, 1000);
+  EXPECT_TRUE(q.TryPush(1, 10));
+  EXPECT_TRUE(q.TryPush(2, 10));
+  EXPECT_TRUE(q.TryPush(3, 10));
+  EXPECT_FALSE(q.TryPush(4, 10));  // full by count
+  EXPECT_EQ(*q.Pop(std::chrono::milliseconds(1)), 1);
+  EXPECT_FALSE(q.TryPush(5, 995));  // full by cost
+  EXPECT_TRUE(q.TryPush(6, 10));
+  q.Close();
+  EXPECT_FALSE(q.TryPush(7, 1));
+  EXPECT_EQ(*q.Pop(std::chrono::milliseconds(1)), 2);
+  EXPECT_EQ(*q.Pop(std::chrono::milliseconds(1)), 3);
+  EXPECT_EQ(*q.Pop(std::chrono::milliseconds(1)), 6);
+  EXPECT_FALSE(q.Pop(std::chrono::milliseconds(1)).has_value());
+  EXPECT_TRUE(q.closed_and_empty());
+  EXPECT_EQ(q.peak(), 3u);
+}
+
+}  // namespace
+}  // namespace mocap::capture
