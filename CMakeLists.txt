@@ -42,6 +42,7 @@ add_subdirectory(calibrate)
 add_subdirectory(reconstruct)
 add_subdirectory(retarget)
 add_subdirectory(apps)
+include(Viewer)  # the viewer page (npm build) and cpp-httplib for `mocap view`
 
 if(MOCAP_BUILD_TESTS)
   enable_testing()

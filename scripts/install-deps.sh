@@ -10,6 +10,7 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libtbb-dev libpng-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev iproute2
+  libcpp-httplib-dev nodejs chromium chromium-driver
 )
 if [[ -n "${MOCAP_EXTRA_PACKAGES:-}" ]]; then
   # shellcheck disable=SC2206
@@ -22,16 +23,29 @@ for p in "${PACKAGES[@]}"; do
     missing+=("$p")
   fi
 done
+# npm comes with some nodejs builds and is Debian's own package otherwise.
+if ! command -v npm >/dev/null 2>&1; then
+  missing+=(npm)
+fi
 
 if [[ ${#missing[@]} -eq 0 ]]; then
   echo "install-deps: all ${#PACKAGES[@]} packages present"
-  exit 0
+else
+  SUDO=""
+  if [[ $(id -u) -ne 0 ]]; then
+    SUDO="sudo"
+  fi
+  echo "install-deps: installing ${missing[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-SUDO=""
-if [[ $(id -u) -ne 0 ]]; then
-  SUDO="sudo"
+# The viewer page's npm packages (three.js, esbuild, playwright-core), from its lock
+# file; skipped when node_modules already matches the lock.
+viewer="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/viewer"
+if [[ -f "$viewer/package-lock.json" ]] && command -v npm >/dev/null 2>&1; then
+  if [[ ! "$viewer/node_modules/.package-lock.json" -nt "$viewer/package-lock.json" ]]; then
+    echo "install-deps: npm ci in viewer/"
+    (cd "$viewer" && npm ci --no-audit --no-fund --loglevel=error)
+  fi
 fi
-echo "install-deps: installing ${missing[*]}"
-$SUDO apt-get update -qq
-DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -34,6 +34,10 @@ mocap_test_suite(calibrate DEPS mocap_calibrate mocap_synth)
 mocap_test_suite(reconstruct DEPS mocap_reconstruct mocap_synth)
 mocap_test_suite(retarget DEPS mocap_retarget mocap_synth)
 mocap_test_suite(e2e DEPS mocap_pipeline)
+if(TARGET PkgConfig::HTTPLIB)
+  mocap_test_suite(viewer DEPS mocap_pipeline PkgConfig::HTTPLIB)  # viewer server, HTML reports
+endif()
+add_subdirectory(viewer)  # the browser test of `mocap view`
 
 if(MOCAP_FUZZ)
   file(GLOB _fuzz CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/*.cpp)
