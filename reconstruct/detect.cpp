@@ -40,18 +40,18 @@ int Root(std::vector<Moments>& m, int i) {
 // Median of a sparse sample of pixels: the dark background's level.
 template <typename P>
 int EstimateBackground(const Image& img, const P* data) {
+  constexpr int kLevels = sizeof(P) == 1 ? 256 : 65536;
+  std::vector<int> hist(kLevels, 0);
   long n = 0;
   const size_t total = size_t(img.width) * img.height;
-  const int shift = sizeof(P) == 1 ? 0 : 8;
-  int hist8[256] = {0};
   for (size_t i = 0; i < total; i += 97) {
-    hist8[data[i] >> shift]++;
+    hist[data[i]]++;
     ++n;
   }
   long acc = 0;
-  for (int v = 0; v < 256; ++v) {
-    acc += hist8[v];
-    if (acc * 2 >= n) return v << shift;
+  for (int v = 0; v < kLevels; ++v) {
+    acc += hist[v];
+    if (acc * 2 >= n) return v;
   }
   return 0;
 }

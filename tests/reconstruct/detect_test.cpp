@@ -60,11 +60,13 @@ TEST(Detect, CentroidsOfRenderedMarkers) {
   EXPECT_LE(c.size(), static_cast<size_t>(50));
 }
 
+// Thresholds are on the 8-bit scale and apply to the high byte of 16-bit frames, so an
+// 8-bit frame shifted into 16 bits must give the same blobs and centroids.
 TEST(Detect, SixteenBitFramesGiveTheSameCentroids) {
   const Scene s = MakeScene(30, 5);
   Image w(s.img.width, s.img.height, 16);
   for (int y = 0; y < s.img.height; ++y)
-    for (int x = 0; x < s.img.width; ++x) w.row16(y)[x] = static_cast<uint16_t>(s.img.row8(y)[x] * 257);
+    for (int x = 0; x < s.img.width; ++x) w.row16(y)[x] = static_cast<uint16_t>(s.img.row8(y)[x] << 8);
   const auto a = DetectMarkers(s.img, DetectOptions{});
   const auto b = DetectMarkers(w, DetectOptions{});
   ASSERT_EQ(a.size(), b.size());
