@@ -1,0 +1,176 @@
+// `mocap graph build CLIP... --out GRAPH`, `mocap graph walk GRAPH --seconds S [--path FILE]
+// --out OUT.bvh` and `mocap graph info GRAPH`: motion graphs built once from clips and
+// walked many times (retarget/graph_*.h).
+#include <iostream>
+#include <sstream>
+
+#include "apps/cli/command.h"
+#include "apps/cli/options.h"
+#include "formats/convert.h"
+#include "retarget/edit_io.h"
+#include "retarget/graph_build.h"
+#include "retarget/graph_walk.h"
+
+namespace mocap::cli {
+namespace {
+
+char ParseUp(const std::string& s) {
+  if (s == "Y" || s == "y") return 'Y';
+  if (s == "Z" || s == "z") return 'Z';
+  throw UsageError("--up must be Y or Z");
+}
+
+Runner SetupBuild(CLI::App* app) {
+  struct Args {
+    std::vector<std::string> clips;
+    std::string out, units = "cm", up = "Y", skeleton, report;
+    double amc_fps = 120;
+    graph::GraphOptions g;
+  };
+  auto a = std::make_shared<Args>();
+  app->add_option("CLIP", a->clips, "motions (.bvh, .amc) sharing one skeleton and frame rate")->required();
+  app->add_option("--out", a->out, "the graph file to write (.json, format mocap-graph/1)")->required();
+  app->add_option("--window", a->g.window_seconds, "seconds compared and blended at a transition")->capture_default_str();
+  app->add_option("--threshold", a->g.threshold_m, "RMS point distance (m) below which a minimum is a transition")
+      ->capture_default_str();
+  app->add_option("--minimum-radius", a->g.minimum_radius_seconds, "a transition is the smallest distance this far around (s)")
+      ->capture_default_str();
+  app->add_option("--min-gap", a->g.min_gap_seconds, "within one clip, transitions jump at least this far (s; at least the window)")
+      ->capture_default_str();
+  app->add_option("--threads", a->g.threads, "worker threads (0: one per core)")->capture_default_str();
+  app->add_option("--units", a->units, "BVH length unit: mm, cm, m, in or units per metre")->capture_default_str();
+  app->add_option("--up", a->up, "up axis of the files: Y or Z")->capture_default_str();
+  app->add_option("--skeleton", a->skeleton, "the ASF skeleton of AMC inputs");
+  app->add_option("--amc-fps", a->amc_fps, "frame rate of AMC inputs")->capture_default_str();
+  app->add_option("--report", a->report, "write the figures as JSON here");
+  return [a] {
+    for (const auto& c : a->clips) RequireFile(c, "clip");
+    RequireOutput(a->out);
+    Validate(a->g, "graph build");
+    edit::MotionFileOptions fo;
+    fo.units_per_metre = ParseUnitsPerMetre(a->units);
+    fo.up = ParseUp(a->up);
+    fo.skeleton = a->skeleton;
+    fo.amc_fps = a->amc_fps;
+    Skeleton skel;
+    std::vector<Motion> clips;
+    for (size_t i = 0; i < a->clips.size(); ++i) {
+      edit::MotionFile f = edit::ReadMotionFile(a->clips[i], fo);
+      if (i == 0) skel = f.skeleton;
+      else if (f.skeleton.num_channels() != skel.num_channels() || f.skeleton.num_joints() != skel.num_joints())
+        throw Error(a->clips[i] + ": its skeleton differs from " + a->clips[0] + "'s (one graph, one skeleton)");
+      clips.push_back(std::move(f.motion));
+    }
+    graph::GraphBuildSummary s;
+    const graph::MotionGraph g = graph::BuildMotionGraph(skel, clips, a->clips, a->g, &s);
+    graph::SaveMotionGraph(a->out, g);
+    Report rep;
+    rep.Add("graph", "frames", s.frames, "count");
+    rep.Add("graph", "window", g.window, "frames");
+    rep.Add("graph", "local minima below threshold", s.local_minima, "count");
+    rep.Add("graph", "transitions found", s.transitions_found, "count");
+    rep.Add("graph", "transitions kept", s.transitions_kept, "count");
+    rep.Add("graph", "frames kept", s.frames_kept, "count");
+    rep.Add("graph", "frames cut", s.frames - s.frames_kept, "count");
+    rep.Add("graph", "distance computation", s.distance_seconds, "s");
+    rep.Add("graph", "build time", s.total_seconds, "s");
+    nlohmann::json cut = nlohmann::json::array();
+    for (const graph::PrunedRange& p : s.pruned) cut.push_back({{"clip", a->clips[p.clip]}, {"first", p.first}, {"last", p.last}});
+    rep.extra()["pruned"] = cut;
+    EmitReport(rep, a->report);
+    for (const graph::PrunedRange& p : s.pruned)
+      std::cout << "cut " << a->clips[p.clip] << " frames " << p.first << ".." << p.last - 1
+                << " (not in the largest strongly connected component)\n";
+    std::cout << "wrote " << a->out << "\n";
+    return 0;
+  };
+}
+
+Runner SetupWalk(CLI::App* app) {
+  struct Args {
+    std::string graph, out, path, units = "cm", up = "Y", feet, report;
+    graph::WalkOptions w;
+    bool no_lock = false;
+  };
+  auto a = std::make_shared<Args>();
+  app->add_option("GRAPH", a->graph, "a graph file from `mocap graph build`")->required();
+  app->add_option("--out", a->out, "the motion to write (.bvh)")->required();
+  app->add_option("--seconds", a->w.seconds, "length of the motion")->required();
+  app->add_option("--path", a->path, "follow this floor path: a text file of \"x y\" lines in metres (Z-up world)");
+  app->add_flag("--closed", a->w.closed_path, "the path is a loop");
+  app->add_option("--horizon", a->w.horizon_seconds, "search look-ahead, seconds")->capture_default_str();
+  app->add_option("--commit", a->w.commit_seconds, "motion kept from each search, seconds")->capture_default_str();
+  app->add_option("--budget", a->w.max_expansions, "search nodes per step")->capture_default_str();
+  app->add_option("--seed", a->w.seed, "random walks: the seed")->capture_default_str();
+  app->add_option("--feet", a->feet, "contact joints, comma separated (default: names with toe or foot)");
+  app->add_flag("--no-foot-lock", a->no_lock, "do not hold planted feet during transitions");
+  app->add_option("--units", a->units, "BVH length unit of the output")->capture_default_str();
+  app->add_option("--up", a->up, "up axis of the output: Y or Z")->capture_default_str();
+  app->add_option("--report", a->report, "write the figures as JSON here");
+  return [a] {
+    RequireFile(a->graph, "graph");
+    RequireOutput(a->out);
+    graph::WalkOptions w = a->w;
+    w.lock_feet = !a->no_lock;
+    if (!a->path.empty()) {
+      RequireFile(a->path, "path");
+      w.path = graph::ReadPathFile(a->path);
+    }
+    std::stringstream fs(a->feet);
+    for (std::string f; std::getline(fs, f, ',');)
+      if (!f.empty()) w.feet.push_back(f);
+    Validate(w, "graph walk");
+    const graph::MotionGraph g = graph::LoadMotionGraph(a->graph);
+    graph::WalkSummary s;
+    const Motion m = graph::WalkMotionGraph(g, w, &s);
+    edit::MotionFileOptions fo;
+    fo.units_per_metre = ParseUnitsPerMetre(a->units);
+    fo.up = ParseUp(a->up);
+    edit::WriteMotionFile(a->out, g.skeleton, m, fo);
+    Report rep;
+    rep.Add("walk", "frames", s.frames, "count");
+    rep.Add("walk", "transitions", s.transitions, "count");
+    if (!w.path.empty()) {
+      rep.Add("walk", "path error mean", s.mean_path_error_m, "m", "< 0.10");
+      rep.Add("walk", "path error max", s.max_path_error_m, "m");
+    }
+    rep.Add("walk", "distance travelled", s.path_length_m, "m");
+    rep.Add("walk", "largest joint jump at transitions", s.max_jump_transition_deg, "deg/frame", "< 5");
+    rep.Add("walk", "largest joint jump in clips", s.max_jump_clips_deg, "deg/frame");
+    rep.Add("walk", "planted-foot speed at transitions", s.skate_transition_mps, "m/s");
+    rep.Add("walk", "planted-foot speed in clips", s.skate_clips_mps, "m/s");
+    rep.Add("walk", "search time", s.search_seconds, "s");
+    EmitReport(rep, a->report);
+    std::cout << "wrote " << a->out << "\n";
+    return 0;
+  };
+}
+
+Runner SetupInfo(CLI::App* app) {
+  auto path = std::make_shared<std::string>();
+  app->add_option("GRAPH", *path, "a graph file")->required();
+  return [path] {
+    RequireFile(*path, "graph");
+    const graph::MotionGraph g = graph::LoadMotionGraph(*path);
+    const graph::CompiledGraph cg = graph::CompileGraph(g, true);
+    int nodes = 0;
+    for (const auto& n : cg.nodes) nodes += !n.out.empty();
+    std::cout << *path << ": motion graph, " << g.clips.size() << " clips, " << g.skeleton.num_joints()
+              << " joints, " << 1.0 / g.frame_time() << " fps, window " << g.window << " frames, "
+              << g.transitions.size() << " transitions, " << nodes << " nodes\n";
+    for (size_t c = 0; c < g.clips.size(); ++c) {
+      int out = 0, in = 0;
+      for (const auto& t : g.transitions) out += t.from_clip == int(c), in += t.to_clip == int(c);
+      std::cout << "  " << g.clip_names[c] << ": " << g.clips[c].num_frames << " frames, " << out
+                << " transitions out, " << in << " in\n";
+    }
+    return 0;
+  };
+}
+
+const Registrar kBuild("graph", "build", "build a motion graph from clips (transitions, pruning) and save it", SetupBuild);
+const Registrar kWalk("graph", "walk", "synthesise a motion from a graph: random, or following a floor path", SetupWalk);
+const Registrar kInfo("graph", "info", "describe a motion graph file", SetupInfo);
+
+}  // namespace
+}  // namespace mocap::cli

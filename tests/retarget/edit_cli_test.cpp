@@ -1,0 +1,108 @@
+// The `mocap edit` and `mocap graph` commands: msp without gains and warp without
+// constraints give the motion back unchanged, usage errors exit 2, and a graph is built,
+// described and walked from its file.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <sys/wait.h>
+
+#include "core/body_model.h"
+#include "data-synth/performer.h"
+#include "formats/bvh.h"
+#include "test_util.h"
+
+namespace mocap {
+namespace {
+
+int RunCli(const std::string& args, std::string* out = nullptr) {
+  const std::string cmd = std::string(MOCAP_CLI) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string text;
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, p)) text.append(buf, n);
+  const int st = pclose(p);
+  if (out) *out = text;
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+// A synthetic walk written as a BVH in centimetres, Y up.
+std::string WriteWalk(const testing::TempDir& dir, const std::string& name, uint64_t seed, double radius) {
+  synth::PerformanceOptions o;
+  o.seconds = 3;
+  o.tpose_seconds = 0;
+  o.seed = seed;
+  o.path_radius = radius;
+  const Skeleton s = BuiltinSkeleton();
+  const std::string p = dir / name;
+  WriteBvh(p, s, synth::MakePerformance(s, o));
+  return p;
+}
+
+std::string MotionText(const std::string& path) {
+  std::ifstream f(path);
+  std::string t((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  return t.substr(t.find("MOTION"));
+}
+
+TEST(EditCli, IdentityOperationsReturnTheMotionUnchanged) {
+  testing::TempDir dir("edit-cli");
+  const std::string in = WriteWalk(dir, "walk.bvh", 1, 1.5);
+  std::string log;
+  ASSERT_EQ(RunCli("edit msp " + in + " --out " + dir / "msp.bvh", &log), 0) << log;
+  ASSERT_EQ(RunCli("edit warp " + in + " --out " + dir / "warp.bvh", &log), 0) << log;
+  // The files' motion values print the same (the writer's precision is at least the input's).
+  const BvhFile a = ReadBvh(in), m = ReadBvh(dir / "msp.bvh"), w = ReadBvh(dir / "warp.bvh");
+  double dm = 0, dw = 0;
+  for (size_t i = 0; i < a.motion.values.size(); ++i) {
+    dm = std::max(dm, std::abs(a.motion.values[i] - m.motion.values[i]));
+    dw = std::max(dw, std::abs(a.motion.values[i] - w.motion.values[i]));
+  }
+  EXPECT_LT(dm, 1e-9);
+  EXPECT_LT(dw, 1e-9);
+}
+
+TEST(EditCli, CommandsRunAndUsageErrorsExitTwo) {
+  testing::TempDir dir("edit-cli2");
+  const std::string a = WriteWalk(dir, "a.bvh", 1, 1.5), b = WriteWalk(dir, "b.bvh", 2, 3.0);
+  std::string log;
+  EXPECT_EQ(RunCli("edit filter " + a + " --out " + dir / "f.bvh --cutoff 4", &log), 0) << log;
+  EXPECT_EQ(RunCli("edit filter " + a + " --out " + dir / "g.bvh --kind gaussian --sigma 0.05", &log), 0) << log;
+  EXPECT_EQ(RunCli("edit resample " + a + " --out " + dir / "r.bvh --fps 30", &log), 0) << log;
+  EXPECT_EQ(ReadBvh(dir / "r.bvh").motion.num_frames, 90);
+  EXPECT_EQ(RunCli("edit warp " + a + " --out " + dir / "w.bvh --key LeftLeg.Yrotation:100:40 --time 50:80", &log), 0) << log;
+  EXPECT_EQ(RunCli("edit blend " + a + " " + b + " --out " + dir / "b.bvh --window 30", &log), 0) << log;
+  EXPECT_EQ(ReadBvh(dir / "b.bvh").motion.num_frames, 360 + 360 - 30);
+  EXPECT_EQ(RunCli("edit msp " + a + " --out " + dir / "m.bvh --gains 1,x", &log), 2) << log;
+  EXPECT_EQ(RunCli("edit filter " + a + " --out " + dir / "f.bvh --kind median", &log), 2) << log;
+  EXPECT_EQ(RunCli("edit warp " + a + " --out " + dir / "w.bvh --key Nose.Xrotation:1:2", &log), 2) << log;
+  EXPECT_EQ(RunCli("edit filter " + dir / "missing.bvh --out " + dir / "f.bvh", &log), 1) << log;
+  EXPECT_NE(log.find("missing.bvh"), std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(dir / "m.bvh"));
+}
+
+TEST(GraphCli, BuildInfoWalk) {
+  testing::TempDir dir("graph-cli");
+  std::string clips;
+  const double radii[] = {1.5, 2.5, 4.0};
+  for (int i = 0; i < 3; ++i) clips += " " + WriteWalk(dir, "w" + std::to_string(i) + ".bvh", 20 + i, radii[i]);
+  std::string log;
+  ASSERT_EQ(RunCli("graph build" + clips + " --out " + dir / "g.json --report " + dir / "r.json", &log), 0) << log;
+  ASSERT_EQ(RunCli("graph info " + dir / "g.json", &log), 0) << log;
+  EXPECT_NE(log.find("3 clips"), std::string::npos) << log;
+  {
+    std::ofstream p(dir / "path.txt");
+    p << "# a circle of radius 2 m\n";
+    for (int i = 0; i <= 100; ++i) p << 2 * std::cos(2 * kPi * i / 100) << " " << 2 * std::sin(2 * kPi * i / 100) << "\n";
+  }
+  ASSERT_EQ(RunCli("graph walk " + dir / "g.json --seconds 8 --path " + dir / "path.txt --out " + dir / "o.bvh", &log), 0)
+      << log;
+  EXPECT_EQ(ReadBvh(dir / "o.bvh").motion.num_frames, 8 * 120);
+  EXPECT_EQ(RunCli("graph walk " + dir / "g.json --seconds -1 --out " + dir / "o.bvh", &log), 2) << log;
+}
+
+}  // namespace
+}  // namespace mocap
