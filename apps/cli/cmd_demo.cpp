@@ -36,6 +36,7 @@ Runner SetupDemo(CLI::App* app) {
   app->add_flag("--save-frames", a->o.save_frames, "also write the rendered frames as PNG");
   app->add_option("--threads", a->o.threads, "worker threads (0: one per core)")->capture_default_str();
   app->add_option("--report", a->report, "write the figures as JSON");
+  app->add_option("--report-html", a->o.report_html, "write a visual reconstruction report (HTML)");
   return [a] {
     DemoOptions o = a->o;
     const uint64_t seed = a->seed;
@@ -45,6 +46,7 @@ Runner SetupDemo(CLI::App* app) {
     o.synth.render.seed = seed;
     Validate(o, "demo");
     if (!a->report.empty()) RequireOutput(a->report);
+    if (!o.report_html.empty()) RequireOutput(o.report_html);
     std::cerr << "mocap demo: " << a->rig << ", " << o.synth.performance.kind << ", " << a->seconds
               << " s, into " << o.out_dir << "\n";
     std::string last;
@@ -61,6 +63,8 @@ Runner SetupDemo(CLI::App* app) {
     EmitReport(r.report, a->report);
     std::cout << "\nsession: " << r.session_dir << "\nmarkers: " << r.markers_path
               << "\nmotion:  " << r.motion_path << "\n";
+    std::cout << "view:    mocap view " << r.session_dir << " " << r.markers_path << " " << r.motion_path
+              << "\n";
     return 0;
   };
 }

@@ -7,6 +7,7 @@
 #include <mutex>
 
 #include "apps/pipeline/evaluate.h"
+#include "apps/pipeline/html_report.h"
 #include "core/error.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
@@ -147,6 +148,7 @@ DemoResult RunDemo(const DemoOptions& o, const StageProgress& progress) {
   rep.extra()["motion"] = r.motion_path;
   rep.extra()["frames"] = truth.motion.num_frames;
   rep.extra()["cameras"] = truth.rig.size();
+  if (!o.report_html.empty()) WriteReconstructionReportHtml(o.report_html, markers, &rep, r.session_dir);
   return r;
 }
 

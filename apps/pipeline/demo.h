@@ -18,6 +18,7 @@ struct DemoOptions {
   IKOptions ik;
   std::string out_dir;               // where the session and results go
   bool save_frames = false;          // also write frames/ as PNG
+  std::string report_html;           // also write the visual reconstruction report here
   int threads = 0;                   // 0: one per core
   bool IsValid(std::string* error) const;
 };
