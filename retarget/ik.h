@@ -1,9 +1,17 @@
 // Per-frame inverse kinematics: all joint angles of a frame from all of its markers at
-// once, by weighted least squares of marker residuals (Ceres), warm-started from the
-// previous frame. Bone lengths are the skeleton's, constant by construction.
+// once, by weighted least squares of marker residuals with a robust (Cauchy) loss,
+// joint limits, a warm start from the previous frames and a temporal smoothness term.
+// Bone lengths are the skeleton's, constant by construction. Missing markers (NaN
+// samples) are left out of their frame.
+//
+// Two solvers give the same answer: the analytic-Jacobian Levenberg-Marquardt of
+// retarget/frame_solver.h (the default, thousands of frames per second) and a generic
+// Ceres problem per frame with automatic differentiation (the reference it is checked
+// and benchmarked against).
 #pragma once
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "core/markers.h"
 #include "core/markerset.h"
@@ -11,24 +19,56 @@
 
 namespace mocap {
 
+enum class IKSolver { kAnalytic, kCeres };
+
 struct IKOptions {
+  IKSolver solver = IKSolver::kAnalytic;  // analytic LM (fast) or Ceres autodiff (reference)
   double robust_scale = 0.02;   // metres: residuals beyond this are down-weighted (Cauchy)
   double smoothness = 1e-3;     // weight of (value - previous frame's value), per rad or m
   int max_iterations = 50;      // per frame
   int min_markers = 4;          // frames with fewer labelled markers are left at the previous pose
+  bool use_limits = true;       // keep channels within the skeleton's joint limits (where set)
+  bool predict = true;          // warm start from a constant-velocity prediction, not the last pose
+  double outlier_distance = 0.03;  // metres: a solved marker this far off counts as an outlier
   bool IsValid(std::string* error) const;
 };
 
 struct IKSummary {
   int frames = 0;
   int skipped_frames = 0;           // too few markers
-  double rms_residual_m = 0;        // marker residual over all solved frames
+  double rms_residual_m = 0;        // marker residual over all solved frames (outliers included)
+  double inlier_rms_residual_m = 0; // the same without the outlier samples
+  long outlier_samples = 0;         // marker samples left further than outlier_distance
   double mean_markers = 0;          // markers used per frame
+  double mean_iterations = 0;       // solver iterations per solved frame
   double seconds = 0;
 };
 
 Motion SolveIK(const Skeleton& skel, const MarkerSet& ms, const MarkerTrajectories& markers,
                const IKOptions& opt, IKSummary* summary,
                const std::function<void(long, long)>& progress = {});
+
+// Pairs the marker set with the trajectories: for each marker set entry that has both a
+// trajectory column and a segment in the skeleton, its column, joint and offset.
+struct MarkerBinding {
+  int column = 0;     // in MarkerTrajectories
+  int marker = 0;     // in MarkerSet
+  int joint = 0;      // in Skeleton
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+};
+std::vector<MarkerBinding> BindMarkers(const Skeleton& skel, const MarkerSet& ms,
+                                       const MarkerTrajectories& markers);
+
+// Root channels from a rigid fit of the rest-pose marker positions to observed ones
+// (the other channels of `values` are left as they are).
+void InitialiseRootFromMarkers(const Skeleton& skel, const std::vector<int>& joint,
+                               const std::vector<Eigen::Vector3d>& offset,
+                               const std::vector<Eigen::Vector3d>& observed, double* values);
+
+namespace internal {
+Motion SolveIKCeres(const Skeleton& skel, const std::vector<MarkerBinding>& bind,
+                    const MarkerTrajectories& markers, const IKOptions& opt, IKSummary* summary,
+                    const std::function<void(long, long)>& progress);
+}  // namespace internal
 
 }  // namespace mocap

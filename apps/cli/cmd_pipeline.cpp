@@ -14,7 +14,10 @@
 #include "formats/rig_json.h"
 #include "formats/session.h"
 #include "reconstruct/reconstruct.h"
+#include "retarget/foot.h"
 #include "retarget/ik.h"
+#include "retarget/motion_io.h"
+#include "retarget/subject.h"
 
 namespace mocap::cli {
 namespace {
@@ -176,37 +179,95 @@ Runner SetupReconstruct(CLI::App* app) {
 }
 
 struct SolveArgs {
-  std::string in, out, skeleton, markerset, report;
+  std::string in, out, skeleton, markerset, report, calibrate, subject_bvh, subject_markers;
+  std::string solver = "analytic", units = "cm", order;
+  char up = 'Y';
+  bool lock_feet = false;
   IKOptions o;
+  SubjectOptions subject;
+  FootOptions feet;
 };
 
 Runner SetupSolve(CLI::App* app) {
   auto a = std::make_shared<SolveArgs>();
-  app->add_option("markers", a->in, "labelled marker trajectories (.c3d, .trc or .csv)")->required();
-  app->add_option("--out", a->out, "motion to write (.bvh)")->required();
+  app->add_option("markers", a->in, "labelled marker trajectories (.c3d, .trc, .csv)")->required();
+  app->add_option("--out", a->out, "motion to write (.bvh, or .amc with its .asf beside)")->required();
   app->add_option("--skeleton", a->skeleton, "skeleton (.bvh); default: the built-in one");
   app->add_option("--markerset", a->markerset, "marker set (.json); default: cmu-41");
+  app->add_option("--calibrate", a->calibrate,
+                  "range-of-motion trial (starting in a T-pose) to calibrate the subject from first");
+  app->add_option("--tpose-seconds", a->subject.tpose_seconds, "length of the trial's opening T-pose")
+      ->capture_default_str();
+  app->add_option("--subject-bvh", a->subject_bvh, "write the calibrated skeleton (.bvh, rest pose)");
+  app->add_option("--subject-markers", a->subject_markers, "write the calibrated marker set (.json)");
+  app->add_option("--solver", a->solver, "analytic (fast) or ceres (reference)")->capture_default_str();
   app->add_option("--smoothness", a->o.smoothness, "weight of frame-to-frame change")->capture_default_str();
+  app->add_option("--robust-scale", a->o.robust_scale, "metres: Cauchy loss scale")->capture_default_str();
+  app->add_option("--max-iterations", a->o.max_iterations, "per frame")->capture_default_str();
+  app->add_flag("--lock-feet", a->lock_feet, "detect foot plants, lock the feet, keep them above the floor");
+  app->add_option("--floor", a->feet.floor_z, "floor height, metres")->capture_default_str();
+  app->add_option("--units", a->units, "BVH length unit: mm, cm, m, in or units per metre")->capture_default_str();
+  app->add_option("--up", a->up, "BVH up axis: Y or Z")->capture_default_str();
+  app->add_option("--order", a->order, "re-express every rotation in this Euler order (e.g. ZXY)");
   app->add_option("--report", a->report, "write the figures as JSON");
   return [a] {
+    if (a->solver != "analytic" && a->solver != "ceres") throw UsageError("solve: --solver must be analytic or ceres");
+    a->o.solver = a->solver == "ceres" ? IKSolver::kCeres : IKSolver::kAnalytic;
     Validate(a->o, "solve");
+    Validate(a->subject, "solve");
+    Validate(a->feet, "solve");
     RequireFile(a->in, "marker file");
     RequireOutput(a->out);
+    MotionWriteOptions wo = ParseMotionWriteOptions(a->units, a->up, a->order);
     MarkerSet ms;
     Skeleton sk;
     LoadBody(a->markerset, a->skeleton, &ms, &sk);
+    Report rep;
+    if (!a->calibrate.empty()) {
+      RequireFile(a->calibrate, "range-of-motion trial");
+      const MarkerTrajectories rom = ReadMarkers(a->calibrate);
+      SubjectSummary ss;
+      const Subject subj = CalibrateSubject(sk, ms, rom, a->subject, &ss);
+      sk = subj.skeleton;
+      ms = subj.markerset;
+      rep.Add("calibrate", "template scale", ss.template_scale, "ratio");
+      rep.Add("calibrate", "frames used", ss.frames_used, "count");
+      rep.Add("calibrate", "fit residual RMS", 1000 * ss.rms_residual_m, "mm");
+      rep.Add("calibrate", "functional joint centres", static_cast<double>(ss.functional.size()), "count");
+      rep.Add("calibrate", "time", ss.seconds, "s");
+      nlohmann::json bones = nlohmann::json::object();
+      for (const auto& [name, len] : BoneLengths(sk)) bones[name] = len;
+      rep.extra()["bone_lengths_m"] = bones;
+      if (!a->subject_bvh.empty()) {
+        Motion rest;
+        rest.Resize(1, sk.num_channels());
+        WriteMotion(a->subject_bvh, sk, rest, wo);
+      }
+      if (!a->subject_markers.empty()) WriteMarkerSetJson(a->subject_markers, ms);
+    }
     const MarkerTrajectories m = ReadMarkers(a->in);
     IKSummary s;
     Progress p("solving", m.num_frames);
-    const Motion motion = SolveIK(sk, ms, m, a->o, &s, [&](long d, long) { p.Update(d); });
+    Motion motion = SolveIK(sk, ms, m, a->o, &s, [&](long d, long) { p.Update(d); });
     p.Done();
-    WriteBvh(a->out, sk, motion);
-    Report rep;
     rep.Add("solve", "frames", s.frames, "count");
     rep.Add("solve", "frames skipped (too few markers)", s.skipped_frames, "count");
     rep.Add("solve", "markers per frame", s.mean_markers, "count");
     rep.Add("solve", "marker residual RMS", 1000 * s.rms_residual_m, "mm");
+    rep.Add("solve", "marker residual RMS, outliers left out", 1000 * s.inlier_rms_residual_m, "mm");
+    rep.Add("solve", "outlier marker samples", static_cast<double>(s.outlier_samples), "count");
+    rep.Add("solve", "iterations per frame", s.mean_iterations, "count");
     rep.Add("solve", "speed", s.seconds > 0 ? s.frames / s.seconds : 0, "fps");
+    if (a->lock_feet) {
+      FootLockSummary fs;
+      motion = LockFeet(sk, motion, a->feet, &fs);
+      rep.Add("feet", "plants", fs.plants, "count");
+      rep.Add("feet", "skate before locking", 1000 * fs.before.mean_speed_mps, "mm/s");
+      rep.Add("feet", "skate after locking", 1000 * fs.after.mean_speed_mps, "mm/s");
+      rep.Add("feet", "largest slide in a plant", 1000 * fs.after.max_slide_m, "mm");
+      rep.Add("feet", "frames below the floor", fs.after.frames_below_floor, "count");
+    }
+    WriteMotion(a->out, sk, motion, wo);
     EmitReport(rep, a->report);
     return 0;
   };

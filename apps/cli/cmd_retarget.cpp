@@ -1,0 +1,75 @@
+// `mocap retarget`: a motion onto another skeleton (other proportions, other joint
+// names through a map file), root path scaled, foot plants held.
+#include <iostream>
+
+#include "apps/cli/command.h"
+#include "apps/cli/options.h"
+#include "retarget/motion_io.h"
+#include "retarget/retarget.h"
+
+namespace mocap::cli {
+namespace {
+
+struct RetargetArgs {
+  std::string in, asf, target, map, out, report, units = "cm", order;
+  char up = 'Y';
+  bool no_lock = false;
+  RetargetOptions o;
+};
+
+Runner SetupRetarget(CLI::App* app) {
+  auto a = std::make_shared<RetargetArgs>();
+  app->add_option("motion", a->in, "source motion (.bvh, or .amc with --asf)")->required();
+  app->add_option("--asf", a->asf, "the source AMC's skeleton (default: beside it)");
+  app->add_option("--skeleton", a->target, "target skeleton (.bvh; its first frame is ignored)")->required();
+  app->add_option("--map", a->map, "joint map: 'source target' per line (default: same names)");
+  app->add_option("--out", a->out, "retargeted motion (.bvh or .amc)")->required();
+  app->add_option("--root-scale", a->o.root_scale, "scale of the root path (0: leg-length ratio)")
+      ->capture_default_str();
+  app->add_flag("--no-lock-feet", a->no_lock, "do not hold the source's foot plants");
+  app->add_option("--floor", a->o.feet.floor_z, "floor height, metres")->capture_default_str();
+  app->add_option("--units", a->units, "BVH length unit: mm, cm, m, in or units per metre")->capture_default_str();
+  app->add_option("--up", a->up, "BVH up axis: Y or Z")->capture_default_str();
+  app->add_option("--order", a->order, "re-express every rotation in this Euler order");
+  app->add_option("--report", a->report, "write the figures as JSON");
+  return [a] {
+    a->o.lock_feet = !a->no_lock;
+    Validate(a->o, "retarget");
+    RequireFile(a->in, "motion");
+    RequireFile(a->target, "target skeleton");
+    RequireOutput(a->out);
+    const MotionWriteOptions wo = ParseMotionWriteOptions(a->units, a->up, a->order);
+    Skeleton src, dst;
+    Motion m, unused;
+    ReadMotion(a->in, &src, &m, a->asf);
+    ReadMotion(a->target, &dst, &unused);
+    JointMap map;
+    if (a->map.empty()) {
+      map = SameNameJointMap(src, dst);
+      if (map.pairs.empty()) throw Error(a->target + ": no joint names in common with the source (give --map)");
+    } else {
+      RequireFile(a->map, "joint map");
+      map = ReadJointMap(a->map);
+    }
+    RetargetSummary s;
+    const Motion out = Retarget(src, m, dst, map, a->o, &s);
+    WriteMotion(a->out, dst, out, wo);
+    Report rep;
+    rep.Add("retarget", "frames", m.num_frames, "count");
+    rep.Add("retarget", "joints mapped", s.mapped_joints, "count");
+    rep.Add("retarget", "root path scale", s.root_scale, "ratio");
+    if (a->o.lock_feet) {
+      rep.Add("feet", "plants", s.feet.plants, "count");
+      rep.Add("feet", "largest slide in a plant, before locking", 1000 * s.feet.before.max_slide_m, "mm");
+      rep.Add("feet", "largest slide in a plant", 1000 * s.feet.after.max_slide_m, "mm");
+      rep.Add("feet", "frames below the floor", s.feet.after.frames_below_floor, "count");
+    }
+    EmitReport(rep, a->report);
+    return 0;
+  };
+}
+
+Registrar retarget("retarget", "a motion onto another skeleton: scaled root path, feet held", SetupRetarget);
+
+}  // namespace
+}  // namespace mocap::cli

@@ -1,0 +1,77 @@
+// Subject calibration: from a range-of-motion trial (starting with a T-pose), the
+// subject's bone lengths, joint centres and every marker's offset in its segment —
+// what makes the per-frame solve fit the person instead of a template.
+//
+// 1. Scale the template to the subject (its rest markers against the T-pose's).
+// 2. Solve the trial with the scaled template (analytic IK) for starting poses.
+// 3. Functional joint centres where the markers allow (SCoRE between two tracked
+//    segments, a sphere fit when only one side has three markers).
+// 4. One Ceres problem over frames spread across the trial: every frame's pose, every
+//    joint's offset in its parent, every marker's offset in its segment, fitting the
+//    markers (Cauchy loss) and the functional centres, with the T-pose frames held at
+//    zero joint angles (the skeleton's rest pose is the subject's T-pose), weak priors
+//    to the template, and measured marker-to-joint distances where a hinge leaves the
+//    joint's place along its axis unseen (the knee inside its knee marker).
+#pragma once
+#include <string>
+#include <vector>
+
+#include "core/markers.h"
+#include "core/markerset.h"
+#include "core/skeleton.h"
+
+namespace mocap {
+
+// A measurement taken on the subject: how far a joint centre is from a marker (for
+// example half the knee width plus the marker's radius).
+struct MarkerJointDistance {
+  std::string marker;
+  std::string joint;
+  double distance = 0;  // metres
+};
+
+struct SubjectOptions {
+  int max_frames = 480;              // frames of the trial used, spread evenly over it
+  double tpose_seconds = 0.2;        // the trial starts with a T-pose this long (0: none)
+  double marker_prior_m = 0.03;      // marker offsets move this far from the template freely
+  double bone_prior_m = 0.10;        // joint offsets likewise
+  double distance_sigma_m = 0.002;   // how firmly the measured distances hold
+  double functional_sigma_m = 0.01;  // how firmly functional joint centres pull
+  double robust_scale = 0.02;        // metres: Cauchy scale on marker residuals
+  bool scale_template = true;        // scale the template to the subject first
+  bool functional_centres = true;    // use SCoRE / sphere-fit centres
+  // Measured distances; empty means the template's own (after scaling) for the joints
+  // that a hinge leaves unseen: knees and ankles of the built-in marker set.
+  std::vector<MarkerJointDistance> distances;
+  int max_iterations = 100;          // of the Ceres solve
+  bool IsValid(std::string* error) const;
+};
+
+struct SubjectSummary {
+  double template_scale = 1;         // applied in step 1
+  int frames_used = 0;
+  double rms_residual_m = 0;         // marker residual of the final fit over the frames used
+  int iterations = 0;
+  bool converged = false;
+  struct Centre {
+    std::string joint, method;       // "score" or "sphere"
+    double rms_m = 0;
+    int frames = 0;
+  };
+  std::vector<Centre> functional;    // joints given a functional centre
+  double seconds = 0;
+};
+
+struct Subject {
+  Skeleton skeleton;   // the template's hierarchy and channels with the subject's offsets
+  MarkerSet markerset; // the template's markers with the subject's offsets
+};
+
+Subject CalibrateSubject(const Skeleton& template_skeleton, const MarkerSet& template_markers,
+                         const MarkerTrajectories& trial, const SubjectOptions& opt,
+                         SubjectSummary* summary = nullptr);
+
+// Length of each joint's bone (|offset|) by joint name, end sites included.
+std::vector<std::pair<std::string, double>> BoneLengths(const Skeleton& skel);
+
+}  // namespace mocap
