@@ -12,6 +12,7 @@
 #include "calibrate/intrinsics.h"
 #include "calibrate/quality.h"
 #include "calibrate/target.h"
+#include "apps/pipeline/html_report.h"
 #include "calibrate/wand.h"
 #include "core/rotation.h"
 #include "formats/image_io.h"
@@ -139,7 +140,7 @@ Runner SetupIntrinsics(CLI::App* app) {
 // ---------------------------------------------------------------- rig
 
 struct RigArgs {
-  std::string session, wand, target, intrinsics, init, out, report, plots;
+  std::string session, wand, target, intrinsics, init, out, report, plots, report_html;
   calib::WandOptions opt;
 };
 
@@ -154,11 +155,14 @@ Runner SetupRig(CLI::App* app) {
   app->add_option("--out", a->out, "rig.json to write")->required();
   app->add_option("--report", a->report, "write the quality figures as JSON");
   app->add_option("--plots", a->plots, "folder for a residual plot per camera (PNG)");
+  app->add_option("--report-html", a->report_html,
+                  "write a visual calibration report (HTML: residual maps, wand lengths, coverage)");
   app->add_flag("--refine-intrinsics", a->opt.refine_intrinsics, "also adjust fx, fy, cx, cy, k1, k2");
   app->add_option("--threads", a->opt.threads, "solver threads");
   return [a] {
     if (a->wand.empty() == a->target.empty()) throw UsageError("give one of --wand SPACINGS or --target SPEC");
     RequireDir(a->session, "session");
+    if (!a->report_html.empty()) RequireOutput(a->report_html);
     RequireOutput(a->out);
     if (!a->target.empty()) {
       calib::TargetSpec::Parse(a->target);
@@ -227,6 +231,8 @@ Runner SetupRig(CLI::App* app) {
     r.extra()["solver"] = s.message;
     for (const auto& w : s.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
     EmitReport(r, a->report);
+    if (!a->report_html.empty())
+      WriteCalibrationReportHtml(a->report_html, MakeCalibrationReportData(rig, det, s, a->opt.wand, a->opt.threads), &r);
     return 0;
   };
 }

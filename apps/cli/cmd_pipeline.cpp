@@ -7,6 +7,7 @@
 #include "apps/cli/command.h"
 #include "apps/cli/options.h"
 #include "apps/pipeline/demo.h"
+#include "apps/pipeline/html_report.h"
 #include "core/body_model.h"
 #include "formats/bvh.h"
 #include "formats/image_io.h"
@@ -112,7 +113,7 @@ void LoadBody(const std::string& markerset, const std::string& skeleton, MarkerS
 }
 
 struct ReconArgs {
-  std::string session, rig, out, markerset, report;
+  std::string session, rig, out, markerset, report, report_html;
   ReconstructOptions o;
   DetectOptions d;
 };
@@ -129,10 +130,12 @@ Runner SetupReconstruct(CLI::App* app) {
   app->add_option("--track-gate", a->o.track.gate, "metres")->capture_default_str();
   app->add_option("--threads", a->o.threads, "worker threads (0: one per core)");
   AddDetectOptions(app, &a->d);
+  app->add_option("--report-html", a->report_html, "write a visual reconstruction report (HTML)");
   app->add_option("--report", a->report, "write the figures as JSON");
   return [a] {
     Validate(a->o, "reconstruct");
     RequireDir(a->session, "session");
+    if (!a->report_html.empty()) RequireOutput(a->report_html);
     RequireOutput(a->out);
     const SessionInfo info = ReadSessionInfo(a->session);
     const std::string rig_path = a->rig.empty() ? (fs::path(a->session) / "rig.json").string() : a->rig;
@@ -174,6 +177,7 @@ Runner SetupReconstruct(CLI::App* app) {
     rep.Add("label", "unlabelled kept", s.label.unlabelled_tracks, "count");
     rep.Add("label", "T-pose fit RMS", 1000 * s.label.tpose_fit_rms, "mm");
     EmitReport(rep, a->report);
+    if (!a->report_html.empty()) WriteReconstructionReportHtml(a->report_html, m, &rep, a->session);
     return 0;
   };
 }

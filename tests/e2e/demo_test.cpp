@@ -116,7 +116,8 @@ TEST(Cli, SynthDetectReconstructSolveEval) {
   ASSERT_EQ(Cli("synth walk --out " + s + " --seconds 0.6").status, 0);
   EXPECT_TRUE(fs::exists(fs::path(s) / "frames/cam0/000000.png"));
   ASSERT_EQ(Cli("detect " + s).status, 0);
-  ASSERT_EQ(Cli("reconstruct " + s + " --out " + dir / "m.c3d").status, 0);
+  ASSERT_EQ(Cli("reconstruct " + s + " --out " + dir / "m.c3d" + " --report-html " + dir / "r.html").status, 0);
+  EXPECT_GT(fs::file_size(dir / "r.html"), 1000u);
   ASSERT_EQ(Cli("solve " + dir / "m.c3d" + " --out " + dir / "m.bvh").status, 0);
   const CliRun e = Cli("eval " + s + " --markers " + dir / "m.c3d" + " --motion " + dir / "m.bvh" +
                     " --report " + dir / "eval.json");
