@@ -10,7 +10,12 @@
 #include "apps/pipeline/viewer_server.h"
 #include "core/error.h"
 #include "core/fileio.h"
+#include "data-synth/session_synth.h"
+#include "formats/asf_amc.h"
+#include "formats/image_io.h"
+#include "formats/session.h"
 #include "formats/trc.h"
+#include "test_util.h"
 
 // After Eigen: a system header httplib pulls in defines names Eigen uses.
 #include <httplib.h>
@@ -315,6 +320,76 @@ TEST(HtmlReport, CalibrationReportFromAWandCalibration) {
   const std::string p = ReportPath("calibration-report.html");
   WriteCalibrationReportHtml(p, d);
   EXPECT_NE(ReadFile(p).find("cam7"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace mocap
+
+namespace mocap {
+namespace {
+
+constexpr double kViewerPositionTolM = 2e-4;  // the page's JSON rounds positions
+
+// The viewer shows an ASF+AMC take where the Acclaim forward kinematics puts it.
+TEST(ViewerScene, OpensAsfAmcAtTheAcclaimPositions) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const std::string asf_path = data + "/cmu/01.asf", amc_path = data + "/cmu/01_01.amc";
+  ViewerScene s;
+  s.Open({asf_path, amc_path});
+  const ViewerItem* motion = nullptr;
+  for (const ViewerItem& it : s.items())
+    if (it.kind == "motion") motion = &it;
+  ASSERT_NE(motion, nullptr);
+  const AsfSkeleton asf = ReadAsf(asf_path);
+  const AmcMotion amc = ReadAmc(amc_path, asf);
+  const nlohmann::json& j = motion->json;
+  ASSERT_EQ(j["num_frames"].get<int>(), amc.num_frames);
+  const size_t nj = j["joints"].size();
+  const double m_per_unit = 0.0254 / asf.length_unit;
+  for (int f = 0; f < amc.num_frames; f += 97) {
+    std::vector<Eigen::Matrix3d> R;
+    std::vector<Eigen::Vector3d> tip;
+    AsfForwardKinematics(asf, amc.frame(f), &R, &tip);
+    // File axes are Y up: world (X, Y, Z) = (x, -z, y).
+    for (const Eigen::Vector3d& t : tip) {
+      const Eigen::Vector3d w(t.x() * m_per_unit, -t.z() * m_per_unit, t.y() * m_per_unit);
+      double best = 1e9;
+      for (size_t k = 0; k < nj; ++k) {
+        const size_t o = (size_t(f) * nj + k) * 3;
+        const Eigen::Vector3d p(j["positions"][o].get<double>(), j["positions"][o + 1].get<double>(),
+                                j["positions"][o + 2].get<double>());
+        best = std::min(best, (p - w).norm());
+      }
+      EXPECT_LT(best, kViewerPositionTolM) << "frame " << f;
+    }
+  }
+}
+
+// The camera view of a session with stored frames serves the frame's own pixels.
+TEST(ViewerScene, CameraViewServesTheStoredFrame) {
+  const fs::path d = TempDir("frames");
+  synth::SynthSessionOptions o;
+  o.performance.seconds = 0.05;
+  o.write_frames = true;
+  const synth::SynthTruth t = synth::MakeSynthTruth(o);
+  synth::WriteSynthSession(d.string(), o, t);
+  ViewerScene s;
+  s.Open({d.string()});
+  int item = -1;
+  for (size_t i = 0; i < s.items().size(); ++i)
+    if (s.items()[i].kind == "session") item = static_cast<int>(i);
+  ASSERT_GE(item, 0);
+  for (int cam : {0, 5}) {
+    Image img;
+    ASSERT_TRUE(s.FrameImage8(item, cam, 3, &img));
+    const Image ref = ReadImage(FramePath(d.string(), t.rig.cameras[cam].name, 3));
+    EXPECT_EQ(img.width, ref.width);
+    EXPECT_EQ(img.height, ref.height);
+    EXPECT_EQ(img.data, ref.data);
+  }
+  Image none;
+  EXPECT_FALSE(s.FrameImage8(item, 0, 10000, &none));
+  fs::remove_all(d);
 }
 
 }  // namespace
