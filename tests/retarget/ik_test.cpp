@@ -2,6 +2,8 @@
 // markers give a residual at the noise level; missing markers are tolerated.
 #include <gtest/gtest.h>
 
+#include "retarget/motion_compare.h"
+
 #include <random>
 
 #include "core/body_model.h"
@@ -14,18 +16,7 @@ namespace {
 constexpr double kExactAngleDeg = 0.05;  // RMS, noise-free markers
 constexpr double kNoiseM = 0.0005;       // 0.5 mm marker noise
 
-double AngleRmsDeg(const Skeleton& s, const Motion& a, const Motion& b) {
-  double sq = 0;
-  long n = 0;
-  for (int f = 0; f < a.num_frames; ++f)
-    for (int j = 1; j < s.num_joints(); ++j) {
-      if (s.joints[j].end_site) continue;
-      const double e = RotationAngle(s.LocalRotation(j, a.frame(f)), s.LocalRotation(j, b.frame(f)));
-      sq += e * e;
-      ++n;
-    }
-  return Rad2Deg(std::sqrt(sq / n));
-}
+using testing::AngleRmsDeg;
 
 Motion Walk(double seconds) {
   synth::PerformanceOptions o;

@@ -4,6 +4,8 @@
 #include <ceres/jet.h>
 #include <gtest/gtest.h>
 
+#include "retarget/motion_compare.h"
+
 #include <random>
 
 #include "core/body_model.h"
@@ -30,18 +32,7 @@ std::vector<double> RandomPose(const Skeleton& s, std::mt19937& rng, double amp)
   return x;
 }
 
-double AngleRmsDeg(const Skeleton& s, const Motion& a, const Motion& b) {
-  double sq = 0;
-  long n = 0;
-  for (int f = 0; f < a.num_frames; ++f)
-    for (int j = 1; j < s.num_joints(); ++j) {
-      if (s.joints[j].end_site) continue;
-      const double e = RotationAngle(s.LocalRotation(j, a.frame(f)), s.LocalRotation(j, b.frame(f)));
-      sq += e * e;
-      ++n;
-    }
-  return Rad2Deg(std::sqrt(sq / n));
-}
+using testing::AngleRmsDeg;
 
 TEST(Kinematics, JacobianMatchesAutomaticDifferentiation) {
   const Skeleton s = BuiltinSkeleton();

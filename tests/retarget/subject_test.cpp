@@ -4,6 +4,8 @@
 // Also the functional joint-centre methods on their own.
 #include <gtest/gtest.h>
 
+#include "retarget/motion_compare.h"
+
 #include <random>
 
 #include "core/body_model.h"
@@ -53,18 +55,7 @@ MarkerTrajectories Noisy(MarkerTrajectories m, uint32_t seed) {
   return m;
 }
 
-double AngleRmsDeg(const Skeleton& s, const Motion& a, const Motion& b) {
-  double sq = 0;
-  long n = 0;
-  for (int f = 0; f < a.num_frames; ++f)
-    for (int j = 1; j < s.num_joints(); ++j) {
-      if (s.joints[j].end_site) continue;
-      const double e = RotationAngle(s.LocalRotation(j, a.frame(f)), s.LocalRotation(j, b.frame(f)));
-      sq += e * e;
-      ++n;
-    }
-  return Rad2Deg(std::sqrt(sq / n));
-}
+using testing::AngleRmsDeg;
 
 TEST(Subject, RecoversBoneLengthsAndJointAnglesFromTheRangeOfMotion) {
   Skeleton truth;
