@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
 
@@ -217,15 +218,21 @@ MotionGraph BuildMotionGraph(const Skeleton& skel, const std::vector<Motion>& cl
   dopt.threads = opt.threads;
   std::mutex mu;
   std::vector<std::pair<int, int>> minima;
+  const int nc = static_cast<int>(clips.size());
+  std::vector<double> closest(size_t(nc) * nc, std::numeric_limits<double>::infinity());
   const auto t1 = std::chrono::steady_clock::now();
   ForEachDistanceTile(pc, dopt, radius, [&](const TileInfo& t, const Eigen::MatrixXd& D) {
     std::vector<std::pair<int, int>> found;
+    std::vector<double> near(size_t(nc) * nc, std::numeric_limits<double>::infinity());
     for (int b = t.tile_c0; b < t.tile_c1; ++b)
       for (int a = t.tile_r0; a < std::min(t.tile_r1, b); ++a) {
         const int i = a - t.r0, j = b - t.c0;
         const double d = D(i, j);
+        const int ca = pc.clip_of[a], cb = pc.clip_of[b];
+        if (ca == cb && b - a < gap) continue;
+        double& m = near[size_t(ca) * nc + cb];
+        m = std::min(m, d);
         if (!(d < thr2)) continue;
-        if (pc.clip_of[a] == pc.clip_of[b] && b - a < gap) continue;
         // A local minimum over the (2 radius + 1)^2 neighbourhood; ties go to the first.
         bool is_min = true;
         for (int dj = -radius; dj <= radius && is_min; ++dj) {
@@ -245,6 +252,12 @@ MotionGraph BuildMotionGraph(const Skeleton& skel, const std::vector<Motion>& cl
       }
     std::lock_guard<std::mutex> lock(mu);
     minima.insert(minima.end(), found.begin(), found.end());
+    for (int ca = 0; ca < nc; ++ca)
+      for (int cb = 0; cb < nc; ++cb) {
+        const double m = near[size_t(ca) * nc + cb];
+        double& x = closest[size_t(std::min(ca, cb)) * nc + std::max(ca, cb)];
+        x = std::min(x, m);
+      }
   });
   const auto t2 = std::chrono::steady_clock::now();
   std::sort(minima.begin(), minima.end());
@@ -257,10 +270,18 @@ MotionGraph BuildMotionGraph(const Skeleton& skel, const std::vector<Motion>& cl
     g.transitions.push_back({cb, fb, ca, fa, std::sqrt(d), T.Inverse()});
   }
   GraphBuildSummary s;
+  s.clips = nc;
+  s.closest_m.resize(closest.size());
+  for (int ca = 0; ca < nc; ++ca)
+    for (int cb = 0; cb < nc; ++cb)
+      s.closest_m[size_t(ca) * nc + cb] = std::sqrt(closest[size_t(std::min(ca, cb)) * nc + std::max(ca, cb)]);
   s.frames = pc.frames;
   s.pairs = (long long)pc.frames * (pc.frames + 1) / 2;
   s.local_minima = static_cast<int>(minima.size());
   s.transitions_found = static_cast<int>(g.transitions.size());
+  s.found_with_other_clips.assign(nc, 0);
+  for (const GraphTransition& t : g.transitions)
+    if (t.from_clip != t.to_clip) ++s.found_with_other_clips[t.from_clip], ++s.found_with_other_clips[t.to_clip];
   std::vector<char> kept;
   const CompiledGraph cg = CompileGraph(g, true, &s.pruned, &s.components, &kept);
   std::vector<GraphTransition> keep;

@@ -60,6 +60,13 @@ struct GraphBuildSummary {
   std::vector<PrunedRange> pruned;    // clip frames cut away
   double distance_seconds = 0;        // time of the distance computation
   double total_seconds = 0;
+  // Per pair of clips, the RMS distance of their closest windows (within one clip, of
+  // windows at least the minimum gap apart; +infinity if none): why two clips have no
+  // transition between them. clips x clips, symmetric, row-major.
+  std::vector<double> closest_m;
+  int clips = 0;
+  std::vector<int> found_with_other_clips;  // per clip: transitions found to or from another clip
+  double Closest(int a, int b) const { return closest_m[size_t(a) * clips + b]; }
 };
 
 // Throws Error if the clips differ in channels or frame time, or a root lacks

@@ -13,19 +13,6 @@ namespace mocap::graph {
 
 namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-// Closed form of the aligned squared distance from the window sums (n points each):
-// s2 = sum |p|^2, sx, sy = sums of x and y, xy = sum x x' + y y', cr = sum y x' - x y',
-// zz = sum z z'. Returns the total squared distance and the rotation angle.
-double AlignedCost(double n, double s2a, double s2b, double sxa, double sya, double sxb, double syb,
-                   double xy, double cr, double zz, double* theta) {
-  const double A = xy - (sxa * sxb + sya * syb) / n;
-  const double B = cr - (sya * sxb - sxa * syb) / n;
-  if (theta) *theta = std::atan2(B, A);
-  const double cost = s2a - (sxa * sxa + sya * sya) / n + s2b - (sxb * sxb + syb * syb) / n - 2 * zz -
-                      2 * std::sqrt(A * A + B * B);
-  return std::max(0.0, cost);
-}
 }  // namespace
 
 bool DistanceOptions::IsValid(std::string* e) const {
@@ -187,7 +174,7 @@ Eigen::MatrixXd Block(const PointClouds& pc, const WindowSums& ws, int k, int r0
     *s2 = ws.s2[f] - 2 * (c.x() * ws.sx[f] + c.y() * ws.sy[f]) + n * c.squaredNorm();
   };
   // Per window: its centred sums; per pair what is left is a dozen flops and a sqrt
-  // (the closed form of AlignedCost, expanded so that the loop vectorises).
+  // (the closed form of the header, expanded so that the loop vectorises).
   const double inv_n = 1.0 / n;
   std::vector<char> va(R);
   std::vector<double> ax(R), ay(R), ra(R);

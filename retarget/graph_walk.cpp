@@ -82,6 +82,94 @@ struct Path {
   Eigen::Vector2d Tangent0() const { return (p[1] - p[0]).normalized(); }
 };
 
+// Where an output frame comes from: clip A's frame, or a blend of A's frame and B's at
+// weight w (clip_b >= 0).
+struct FrameSource {
+  int clip_a = 0, frame_a = 0;
+  int clip_b = -1, frame_b = 0;
+  double w = 0;
+};
+
+// A clip frame moved by T on the floor, its root rotation written as the Euler angles
+// closest to `near` (a neighbouring output frame; null: its own).
+std::vector<double> MovedFrame(const edit::RootChannels& root, const Motion& m, int f, const FloorTransform& T,
+                               const double* near) {
+  std::vector<double> v(m.frame(f), m.frame(f) + m.num_channels);
+  const Eigen::Vector3d p = T.Apply(edit::RootPosition(root, v.data())) - root.offset;
+  const Eigen::Quaterniond q = edit::YawRotation(T.yaw) * edit::JointQuat(root.rot, v.data());
+  edit::SetJointQuat(root.rot, q, near ? near : v.data(), v.data());
+  for (int a = 0; a < 3; ++a) v[root.pos[a]] = p[a];
+  return v;
+}
+
+// The blend of two frames at weight w: scalars linearly (angles unwrapped), 3-axis
+// rotations by slerp, written closest to `near` (null: fa).
+std::vector<double> BlendFrames(const edit::ChannelLayout& L, const std::vector<double>& fa,
+                                const std::vector<double>& fb, double w, const double* near) {
+  std::vector<double> v = fa;
+  for (size_t c = 0; c < L.scalars.size(); ++c) {
+    const int ch = L.scalars[c];
+    const double vb = L.scalar_is_angle[c] ? edit::UnwrapNear(fb[ch], fa[ch]) : fb[ch];
+    v[ch] = (1 - w) * fa[ch] + w * vb;
+  }
+  if (!near) near = fa.data();
+  for (const edit::RotationJoint& r : L.rotations)
+    edit::SetJointQuat(r, edit::Slerp(edit::JointQuat(r, fa.data()), edit::JointQuat(r, fb.data()), w), near,
+                       v.data());
+  return v;
+}
+
+// The joint-jump figures of graph_walk.h for a pair of consecutive output frames.
+class JumpMeter {
+ public:
+  explicit JumpMeter(const MotionGraph& g) : g_(g), L_(edit::LayoutOf(g.skeleton)) {}
+
+  // The largest joint rotation from p to v (radians).
+  double Raw(const double* p, const double* v) const {
+    double jump = 0;
+    for (const edit::RotationJoint& r : L_.rotations)
+      jump = std::max(jump, Angle(edit::JointQuat(r, p).conjugate() * edit::JointQuat(r, v)));
+    for (size_t c = 0; c < L_.scalars.size(); ++c)
+      if (L_.scalar_is_angle[c]) jump = std::max(jump, std::abs(Step(p, v, L_.scalars[c])));
+    return jump;
+  }
+
+  // The largest rotation between the change p -> v and the change of v's source frames
+  // (radians).
+  double Discontinuity(const double* p, const double* v, const FrameSource& s) const {
+    const auto [a0, a1] = ClipStep(s.clip_a, s.frame_a);
+    const bool blend = s.clip_b >= 0;
+    const auto [b0, b1] = blend ? ClipStep(s.clip_b, s.frame_b) : std::pair{a0, a1};
+    double worst = 0;
+    for (const edit::RotationJoint& r : L_.rotations) {
+      const Eigen::Quaterniond out = edit::JointQuat(r, p).conjugate() * edit::JointQuat(r, v);
+      const Eigen::Quaterniond da = edit::JointQuat(r, a0).conjugate() * edit::JointQuat(r, a1);
+      const Eigen::Quaterniond src =
+          blend ? edit::Slerp(da, edit::JointQuat(r, b0).conjugate() * edit::JointQuat(r, b1), s.w) : da;
+      worst = std::max(worst, Angle(src.conjugate() * out));
+    }
+    for (size_t c = 0; c < L_.scalars.size(); ++c) {
+      if (!L_.scalar_is_angle[c]) continue;
+      const int ch = L_.scalars[c];
+      const double src = blend ? (1 - s.w) * Step(a0, a1, ch) + s.w * Step(b0, b1, ch) : Step(a0, a1, ch);
+      worst = std::max(worst, std::abs(Step(p, v, ch) - src));
+    }
+    return worst;
+  }
+
+ private:
+  static double Angle(const Eigen::Quaterniond& d) { return 2.0 * std::atan2(d.vec().norm(), std::abs(d.w())); }
+  static double Step(const double* p, const double* v, int ch) { return edit::UnwrapNear(v[ch], p[ch]) - p[ch]; }
+  // A clip's own step into frame f: frames f-1 -> f, or 0 -> 1 at its start.
+  std::pair<const double*, const double*> ClipStep(int clip, int f) const {
+    const Motion& m = g_.clips[clip];
+    if (f > 0) return {m.frame(f - 1), m.frame(f)};
+    return {m.frame(0), m.frame(std::min(1, m.num_frames - 1))};
+  }
+  const MotionGraph& g_;
+  const edit::ChannelLayout L_;
+};
+
 struct State {
   int node = 0;
   FloorTransform Tw;       // clip coordinates -> world
@@ -337,8 +425,10 @@ class Walker {
   }
 
   // Appends an output frame and its bookkeeping.
-  void Push(const std::vector<double>& v, const std::vector<char>& contact, bool transition) {
+  void Push(const std::vector<double>& v, const std::vector<char>& contact, bool transition,
+            const FrameSource& source) {
     out_.values.insert(out_.values.end(), v.begin(), v.end());
+    sources_.push_back(source);
     ++out_.num_frames;
     const Eigen::Vector2d r = edit::RootPosition(root_, v.data()).head<2>();
     if (has_last_) s_ += (r - last_).norm();
@@ -351,14 +441,7 @@ class Walker {
 
   // A clip frame moved by T, its root written continuous with the last output frame.
   std::vector<double> Moved(int clip, int f, const FloorTransform& T) const {
-    const Motion& m = g_.clips[clip];
-    std::vector<double> v(m.frame(f), m.frame(f) + m.num_channels);
-    const Eigen::Vector3d p = T.Apply(edit::RootPosition(root_, v.data())) - root_.offset;
-    const Eigen::Quaterniond q = edit::YawRotation(T.yaw) * edit::JointQuat(root_.rot, v.data());
-    const double* near = out_.num_frames > 0 ? out_.frame(out_.num_frames - 1) : v.data();
-    edit::SetJointQuat(root_.rot, q, near, v.data());
-    for (int a = 0; a < 3; ++a) v[root_.pos[a]] = p[a];
-    return v;
+    return MovedFrame(root_, g_.clips[clip], f, T, out_.num_frames > 0 ? out_.frame(out_.num_frames - 1) : nullptr);
   }
 
   std::vector<char> ContactAt(int clip, int f) const {
@@ -368,7 +451,7 @@ class Walker {
   }
 
   void PlaySegment(int clip, int f0, int f1) {
-    for (int f = f0; f < f1; ++f) Push(Moved(clip, f, Tw_), ContactAt(clip, f), false);
+    for (int f = f0; f < f1; ++f) Push(Moved(clip, f, Tw_), ContactAt(clip, f), false, FrameSource{clip, f});
   }
 
   void PlayTransition(const GraphTransition& t) {
@@ -380,16 +463,8 @@ class Walker {
       const std::vector<double> fa = Moved(t.from_clip, t.from_frame + d, TA);
       const std::vector<double> fb = Moved(t.to_clip, t.to_frame + d, TB);
       const double w = edit::Ease("smooth", (d + 1.0) / (k_ + 1.0));
-      std::vector<double> v = fa;
-      for (size_t c = 0; c < L_.scalars.size(); ++c) {
-        const int ch = L_.scalars[c];
-        const double vb = L_.scalar_is_angle[c] ? edit::UnwrapNear(fb[ch], fa[ch]) : fb[ch];
-        v[ch] = (1 - w) * fa[ch] + w * vb;
-      }
-      const double* near = out_.num_frames > 0 ? out_.frame(out_.num_frames - 1) : fa.data();
-      for (const edit::RotationJoint& r : L_.rotations)
-        edit::SetJointQuat(r, edit::Slerp(edit::JointQuat(r, fa.data()), edit::JointQuat(r, fb.data()), w), near,
-                           v.data());
+      std::vector<double> v =
+          BlendFrames(L_, fa, fb, w, out_.num_frames > 0 ? out_.frame(out_.num_frames - 1) : nullptr);
       const std::vector<char> contact = w < 0.5 ? ContactAt(t.from_clip, t.from_frame + d)
                                                 : ContactAt(t.to_clip, t.to_frame + d);
       v[root_.pos[0]] += delta.x();
@@ -413,7 +488,7 @@ class Walker {
         }
         prev_feet = feet;
       }
-      Push(v, contact, true);
+      Push(v, contact, true, FrameSource{t.from_clip, t.from_frame + d, t.to_clip, t.to_frame + d, w});
     }
     Tw_ = TB.Then(FloorTransform{0.0, delta});
     since_ = 0;
@@ -432,6 +507,7 @@ class Walker {
     std::vector<Eigen::Vector3d> prev_feet;
     double skate_t = 0, skate_c = 0;
     long nt = 0, nc = 0;
+    const JumpMeter meter(g_);
     for (int f = 0; f < out_.num_frames; ++f) {
       const double* v = out_.frame(f);
       const Eigen::Vector2d r = edit::RootPosition(root_, v).head<2>();
@@ -445,16 +521,12 @@ class Walker {
       const std::vector<Eigen::Vector3d> feet = feet_.empty() ? std::vector<Eigen::Vector3d>{} : FootPositions(v);
       if (f > 0) {
         const bool tr = in_transition_[f] || in_transition_[f - 1];
-        double jump = 0;
         const double* p = out_.frame(f - 1);
-        for (const edit::RotationJoint& rj : L_.rotations) {
-          const Eigen::Quaterniond d = edit::JointQuat(rj, p).conjugate() * edit::JointQuat(rj, v);
-          jump = std::max(jump, 2.0 * std::atan2(d.vec().norm(), std::abs(d.w())));
-        }
-        for (size_t c = 0; c < L_.scalars.size(); ++c)
-          if (L_.scalar_is_angle[c]) jump = std::max(jump, std::abs(edit::UnwrapNear(v[L_.scalars[c]], p[L_.scalars[c]]) - p[L_.scalars[c]]));
         double& slot = tr ? s->max_jump_transition_deg : s->max_jump_clips_deg;
-        slot = std::max(slot, Rad2Deg(jump));
+        slot = std::max(slot, Rad2Deg(meter.Raw(p, v)));
+        if (tr)
+          s->max_discontinuity_deg =
+              std::max(s->max_discontinuity_deg, Rad2Deg(meter.Discontinuity(p, v, sources_[f])));
         for (size_t j = 0; j < feet_.size(); ++j)
           if (out_contact_[f][j] && out_contact_[f - 1][j]) {
             const double sp = (feet[j] - prev_feet[j]).head<2>().norm() / ft;
@@ -491,6 +563,7 @@ class Walker {
   // Output.
   Motion out_;
   std::vector<char> in_transition_;
+  std::vector<FrameSource> sources_;
   std::vector<std::vector<char>> out_contact_;
   int node_ = 0;
   FloorTransform Tw_;
@@ -502,6 +575,62 @@ class Walker {
 };
 
 }  // namespace
+
+TransitionJumpSummary MeasureTransitionJumps(const MotionGraph& g) {
+  TransitionJumpSummary s;
+  if (g.clips.empty()) return s;
+  const edit::RootChannels root = edit::FindRoot(g.skeleton);
+  const edit::ChannelLayout L = edit::LayoutOf(g.skeleton);
+  const JumpMeter meter(g);
+  const int k = g.window;
+  for (size_t t = 0; t < g.transitions.size(); ++t) {
+    const GraphTransition& tr = g.transitions[t];
+    const Motion &A = g.clips[tr.from_clip], &B = g.clips[tr.to_clip];
+    const int a = tr.from_frame, b = tr.to_frame;
+    const FloorTransform TA, TB = tr.b_onto_a;
+    // What a walk plays: A up to a-1, the blend, B from b+k.
+    std::vector<std::vector<double>> frames;
+    std::vector<FrameSource> src;
+    auto near = [&]() -> const double* { return frames.empty() ? nullptr : frames.back().data(); };
+    if (a > 0) {
+      frames.push_back(MovedFrame(root, A, a - 1, TA, nullptr));
+      src.push_back({tr.from_clip, a - 1});
+    }
+    for (int d = 0; d < k; ++d) {
+      const std::vector<double> fa = MovedFrame(root, A, a + d, TA, near());
+      const std::vector<double> fb = MovedFrame(root, B, b + d, TB, near());
+      const double w = edit::Ease("smooth", (d + 1.0) / (k + 1.0));
+      std::vector<double> v = BlendFrames(L, fa, fb, w, near());
+      frames.push_back(std::move(v));
+      src.push_back({tr.from_clip, a + d, tr.to_clip, b + d, w});
+    }
+    if (b + k < B.num_frames) {
+      std::vector<double> v = MovedFrame(root, B, b + k, TB, near());
+      frames.push_back(std::move(v));
+      src.push_back({tr.to_clip, b + k});
+    }
+    TransitionJump j;
+    j.transition = static_cast<int>(t);
+    for (size_t i = 1; i < frames.size(); ++i) {
+      j.raw_deg = std::max(j.raw_deg, Rad2Deg(meter.Raw(frames[i - 1].data(), frames[i].data())));
+      j.discontinuity_deg =
+          std::max(j.discontinuity_deg, Rad2Deg(meter.Discontinuity(frames[i - 1].data(), frames[i].data(), src[i])));
+    }
+    // The source frames the transition joins: A's steps into a .. a+k-1, B's into b .. b+k.
+    for (int f = std::max(1, a); f < a + k; ++f)
+      j.source_raw_deg = std::max(j.source_raw_deg, Rad2Deg(meter.Raw(A.frame(f - 1), A.frame(f))));
+    for (int f = std::max(1, b); f <= std::min(b + k, B.num_frames - 1); ++f)
+      j.source_raw_deg = std::max(j.source_raw_deg, Rad2Deg(meter.Raw(B.frame(f - 1), B.frame(f))));
+    if (j.discontinuity_deg > s.max_discontinuity_deg || s.worst < 0) {
+      s.max_discontinuity_deg = j.discontinuity_deg;
+      s.worst = j.transition;
+    }
+    s.max_raw_deg = std::max(s.max_raw_deg, j.raw_deg);
+    s.max_source_raw_deg = std::max(s.max_source_raw_deg, j.source_raw_deg);
+    s.transitions.push_back(j);
+  }
+  return s;
+}
 
 Motion WalkMotionGraph(const MotionGraph& g, const WalkOptions& opt, WalkSummary* summary) {
   std::string err;

@@ -1,7 +1,10 @@
 // `mocap graph build CLIP... --out GRAPH`, `mocap graph walk GRAPH --seconds S [--path FILE]
 // --out OUT.bvh` and `mocap graph info GRAPH`: motion graphs built once from clips and
-// walked many times (retarget/graph_*.h).
+// walked many times (retarget/graph_*.h). Clips on another skeleton than the first
+// clip's are retargeted onto it (retarget/graph_clips.h).
+#include <cmath>
 #include <iostream>
+#include <limits>
 #include <sstream>
 
 #include "apps/cli/command.h"
@@ -9,6 +12,7 @@
 #include "formats/convert.h"
 #include "retarget/edit_io.h"
 #include "retarget/graph_build.h"
+#include "retarget/graph_clips.h"
 #include "retarget/graph_walk.h"
 
 namespace mocap::cli {
@@ -23,12 +27,14 @@ char ParseUp(const std::string& s) {
 Runner SetupBuild(CLI::App* app) {
   struct Args {
     std::vector<std::string> clips;
-    std::string out, units = "cm", up = "Y", skeleton, report;
+    std::string out, units = "cm", up = "Y", skeleton, map, report;
     double amc_fps = 120;
     graph::GraphOptions g;
   };
   auto a = std::make_shared<Args>();
-  app->add_option("CLIP", a->clips, "motions (.bvh, .amc) sharing one skeleton and frame rate")->required();
+  app->add_option("CLIP", a->clips,
+                  "motions (.bvh, .amc) of one frame rate; clips on another skeleton than the first's are retargeted onto it")
+      ->required();
   app->add_option("--out", a->out, "the graph file to write (.json, format mocap-graph/1)")->required();
   app->add_option("--window", a->g.window_seconds, "seconds compared and blended at a transition")->capture_default_str();
   app->add_option("--threshold", a->g.threshold_m, "RMS point distance (m) below which a minimum is a transition")
@@ -42,6 +48,8 @@ Runner SetupBuild(CLI::App* app) {
   app->add_option("--up", a->up, "up axis of the files: Y or Z")->capture_default_str();
   app->add_option("--skeleton", a->skeleton, "the ASF skeleton of AMC inputs");
   app->add_option("--amc-fps", a->amc_fps, "frame rate of AMC inputs")->capture_default_str();
+  app->add_option("--map", a->map,
+                  "joint map for clips on another skeleton: 'clip_joint graph_joint' per line (default: same names)");
   app->add_option("--report", a->report, "write the figures as JSON here");
   return [a] {
     for (const auto& c : a->clips) RequireFile(c, "clip");
@@ -52,24 +60,46 @@ Runner SetupBuild(CLI::App* app) {
     fo.up = ParseUp(a->up);
     fo.skeleton = a->skeleton;
     fo.amc_fps = a->amc_fps;
+    JointMap map;
+    if (!a->map.empty()) {
+      RequireFile(a->map, "joint map");
+      map = ReadJointMap(a->map);
+    }
     Skeleton skel;
     std::vector<Motion> clips;
+    int retargeted = 0;
     for (size_t i = 0; i < a->clips.size(); ++i) {
       edit::MotionFile f = edit::ReadMotionFile(a->clips[i], fo);
-      if (i == 0) skel = f.skeleton;
-      else if (f.skeleton.num_channels() != skel.num_channels() || f.skeleton.num_joints() != skel.num_joints())
-        throw Error(a->clips[i] + ": its skeleton differs from " + a->clips[0] + "'s (one graph, one skeleton)");
-      clips.push_back(std::move(f.motion));
+      if (i == 0) {
+        skel = f.skeleton;
+        clips.push_back(std::move(f.motion));
+        continue;
+      }
+      graph::OntoSkeletonSummary os;
+      clips.push_back(graph::OntoGraphSkeleton(skel, f.skeleton, f.motion, map, a->clips[i], &os));
+      if (os.retargeted) {
+        ++retargeted;
+        std::cout << "retargeted " << a->clips[i] << " onto " << a->clips[0] << "'s skeleton (" << os.mapped_joints
+                  << " joints mapped, root path x " << os.root_scale << ")\n";
+      }
     }
     graph::GraphBuildSummary s;
     const graph::MotionGraph g = graph::BuildMotionGraph(skel, clips, a->clips, a->g, &s);
     graph::SaveMotionGraph(a->out, g);
+    const graph::TransitionJumpSummary jumps = graph::MeasureTransitionJumps(g);
+    int between = 0;
+    for (const graph::GraphTransition& t : g.transitions) between += t.from_clip != t.to_clip;
     Report rep;
     rep.Add("graph", "frames", s.frames, "count");
     rep.Add("graph", "window", g.window, "frames");
     rep.Add("graph", "local minima below threshold", s.local_minima, "count");
     rep.Add("graph", "transitions found", s.transitions_found, "count");
     rep.Add("graph", "transitions kept", s.transitions_kept, "count");
+    rep.Add("graph", "transitions kept between clips", between, "count");
+    rep.Add("graph", "clips retargeted", retargeted, "count");
+    rep.Add("graph", "largest discontinuity at a transition", jumps.max_discontinuity_deg, "deg/frame", "< 5");
+    rep.Add("graph", "largest joint change at a transition", jumps.max_raw_deg, "deg/frame");
+    rep.Add("graph", "largest joint change in the frames transitions join", jumps.max_source_raw_deg, "deg/frame");
     rep.Add("graph", "frames kept", s.frames_kept, "count");
     rep.Add("graph", "frames cut", s.frames - s.frames_kept, "count");
     rep.Add("graph", "distance computation", s.distance_seconds, "s");
@@ -77,10 +107,37 @@ Runner SetupBuild(CLI::App* app) {
     nlohmann::json cut = nlohmann::json::array();
     for (const graph::PrunedRange& p : s.pruned) cut.push_back({{"clip", a->clips[p.clip]}, {"first", p.first}, {"last", p.last}});
     rep.extra()["pruned"] = cut;
+    // Per clip: transitions kept to and from other clips, and how close the nearest
+    // window of another clip came (why a clip has none).
+    nlohmann::json per_clip = nlohmann::json::array();
+    for (int c = 0; c < static_cast<int>(clips.size()); ++c) {
+      int other = 0;
+      for (const graph::GraphTransition& t : g.transitions) other += (t.from_clip == c) != (t.to_clip == c);
+      double closest = std::numeric_limits<double>::infinity();
+      for (int d = 0; d < static_cast<int>(clips.size()); ++d)
+        if (d != c) closest = std::min(closest, s.Closest(c, d));
+      nlohmann::json e = {{"clip", a->clips[c]},
+                          {"transitions_with_other_clips_found", s.found_with_other_clips[c]},
+                          {"transitions_with_other_clips_kept", other}};
+      if (std::isfinite(closest)) e["closest_other_clip_window_m"] = closest;
+      per_clip.push_back(e);
+      if (clips.size() > 1) {
+        std::cout << a->clips[c] << ": " << s.found_with_other_clips[c] << " transitions with other clips found, "
+                  << other << " kept";
+        if (std::isfinite(closest)) std::cout << "; closest window of another clip " << closest << " m";
+        std::cout << "\n";
+      }
+    }
+    rep.extra()["clips"] = per_clip;
     EmitReport(rep, a->report);
-    for (const graph::PrunedRange& p : s.pruned)
-      std::cout << "cut " << a->clips[p.clip] << " frames " << p.first << ".." << p.last - 1
-                << " (not in the largest strongly connected component)\n";
+    for (const graph::PrunedRange& p : s.pruned) {
+      if (p.first == 0 && p.last == clips[p.clip].num_frames)
+        std::cout << "cut all of " << a->clips[p.clip]
+                  << " (no transitions join it to the largest strongly connected component)\n";
+      else
+        std::cout << "cut " << a->clips[p.clip] << " frames " << p.first << ".." << p.last - 1
+                  << " (not in the largest strongly connected component)\n";
+    }
     std::cout << "wrote " << a->out << "\n";
     return 0;
   };
@@ -135,7 +192,8 @@ Runner SetupWalk(CLI::App* app) {
       rep.Add("walk", "path error max", s.max_path_error_m, "m");
     }
     rep.Add("walk", "distance travelled", s.path_length_m, "m");
-    rep.Add("walk", "largest joint jump at transitions", s.max_jump_transition_deg, "deg/frame", "< 5");
+    rep.Add("walk", "largest discontinuity at transitions", s.max_discontinuity_deg, "deg/frame", "< 5");
+    rep.Add("walk", "largest joint jump at transitions", s.max_jump_transition_deg, "deg/frame");
     rep.Add("walk", "largest joint jump in clips", s.max_jump_clips_deg, "deg/frame");
     rep.Add("walk", "planted-foot speed at transitions", s.skate_transition_mps, "m/s");
     rep.Add("walk", "planted-foot speed in clips", s.skate_clips_mps, "m/s");
