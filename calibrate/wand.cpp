@@ -551,6 +551,69 @@ class Initialiser {
   int scale_camera_ = -1;
 };
 
+// One frame's wand triangulated jointly: its markers collinear at the known ratios of
+// their offsets along it, the length free. Gauss-Newton on the reprojection error of the
+// frame's observations, from the adjustment's wand. On success fills the length and its
+// variance per unit pixel variance (first order: the (length, length) entry of the
+// inverse of J^T J). The offsets are those of the wand, so ratios[i] = offsets[i] / length.
+struct FreeLengthWand {
+  double length = 0;
+  double var_per_px2 = 0;
+};
+bool TriangulateWandFreeLength(const std::vector<Camera>& cams,
+                               const std::vector<const WandObservation*>& obs,
+                               const std::vector<double>& offsets, const std::array<double, 6>& start,
+                               FreeLengthWand* out) {
+  const int n = static_cast<int>(offsets.size());
+  const double nominal = offsets.back();
+  Vec3 P(start[0], start[1], start[2]);
+  Vec3 d(start[3], start[4], start[5]);
+  double L = nominal;
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  using Vec6 = Eigen::Matrix<double, 6, 1>;
+  Mat6 H;
+  for (int it = 0; it < 10; ++it) {
+    d.normalize();
+    // Tangent basis of the sphere at d.
+    const Vec3 b1 = d.unitOrthogonal(), b2 = d.cross(b1);
+    H.setZero();
+    Vec6 g = Vec6::Zero();
+    for (const WandObservation* o : obs) {
+      const Camera& cam = cams[o->camera];
+      const Eigen::Matrix3d R = cam.pose.R();
+      for (int i = 0; i < n; ++i) {
+        const double ratio = offsets[i] / nominal;
+        const Vec3 X = P + L * ratio * d;
+        Vec2 px;
+        Eigen::Matrix<double, 2, 3> Jc;
+        if (!cam.intrinsics.ProjectCam(cam.pose.CamFromWorld(X), &px, &Jc)) return false;
+        const Eigen::Matrix<double, 2, 3> Jw = Jc * R;
+        Eigen::Matrix<double, 2, 6> J;
+        J.block<2, 3>(0, 0) = Jw;
+        J.col(3) = Jw * (L * ratio * b1);
+        J.col(4) = Jw * (L * ratio * b2);
+        J.col(5) = Jw * (ratio * d);
+        const Vec2 e = px - o->Px(i);
+        H += J.transpose() * J;
+        g += J.transpose() * e;
+      }
+    }
+    const Eigen::LDLT<Mat6> ldlt(H);
+    if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return false;
+    const Vec6 step = -ldlt.solve(g);
+    if (!step.allFinite()) return false;
+    P += step.head<3>();
+    d += step(3) * b1 + step(4) * b2;
+    L += step(5);
+    if (step.norm() < 1e-10) break;
+  }
+  const Mat6 cov = H.inverse();  // at the (last) linearisation point
+  if (!(L > 0) || !cov.allFinite()) return false;
+  out->length = L;
+  out->var_per_px2 = cov(5, 5);
+  return true;
+}
+
 // Rotation (and origin) that make Z point up: cameras are mounted upright, so the mean
 // of their image "up" directions (-y axis) is the world's up.
 Similarity UprightFrame(const Rig& rig, int reference, const std::vector<Vec3>& points) {
@@ -783,7 +846,10 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
   // Wand length from free triangulation of each marker with the final rig: an honest
   // check of the scale, independent of the constraint used in the adjustment.
   if (n >= 2) {
-    std::vector<double> lengths, expected_var;
+    // The same frames' wands triangulated jointly (collinear at the known spacing ratios,
+    // the length free): the shape constraint adds the middle marker of a 3-marker wand.
+    std::vector<double> lengths, expected_var, joint_lengths;
+    double joint_var = 0;
     std::vector<std::vector<const WandObservation*>> by_frame(det.num_frames());
     for (const WandObservation& o : p.obs)
       if (o.inlier && p.frame_used[o.frame]) by_frame[o.frame].push_back(&o);
@@ -802,6 +868,10 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
         ok = TriangulatePixels(cs, xs, &ends[e]);
       }
       if (!ok) continue;
+      FreeLengthWand joint;
+      if (!TriangulateWandFreeLength(p.cameras, by_frame[f], p.offsets, p.wands[f], &joint)) continue;
+      joint_lengths.push_back(joint.length);
+      joint_var += joint.var_per_px2;
       lengths.push_back((ends[1] - ends[0]).norm());
       // What the centroid noise alone makes of the length: first-order propagation of
       // the residual sigma through each end's triangulation.
@@ -822,19 +892,29 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
       expected_var.push_back(var);
     }
     if (!lengths.empty()) {
-      double mean = 0, var = 0;
-      for (double l : lengths) mean += l;
-      mean /= lengths.size();
-      for (double l : lengths) var += (l - mean) * (l - mean);
-      var /= std::max<size_t>(1, lengths.size() - 1);
+      const auto mean_sd = [](const std::vector<double>& v, double* mean, double* sd) {
+        double m = 0, var = 0;
+        for (double l : v) m += l;
+        m /= v.size();
+        for (double l : v) var += (l - m) * (l - m);
+        *mean = m;
+        *sd = std::sqrt(var / std::max<size_t>(1, v.size() - 1));
+      };
+      double mean, sd;
+      mean_sd(lengths, &mean, &sd);
+      s.wand_length_frames = static_cast<int>(lengths.size());
       s.wand_length_mean_mm = 1000 * mean;
-      s.wand_length_std_mm = 1000 * std::sqrt(var);
+      s.wand_length_std_mm = 1000 * sd;
+      mean_sd(joint_lengths, &mean, &sd);
+      s.wand_length_joint_mean_mm = 1000 * mean;
+      s.wand_length_joint_std_mm = 1000 * sd;
       // Per-axis sigma from the residuals: E|e|^2 = 2 sigma^2 (1 - p/r).
       const double r = std::max(1, bs.residuals);
       const double sigma = bs.rms_px / std::sqrt(2.0 * std::max(1e-3, 1.0 - double(bs.parameters) / r));
       double ev = 0;
       for (double v : expected_var) ev += v;
       s.wand_length_noise_std_mm = 1000 * sigma * std::sqrt(ev / expected_var.size());
+      s.wand_length_joint_noise_std_mm = 1000 * sigma * std::sqrt(joint_var / joint_lengths.size());
     }
   }
   *rig = out;

@@ -77,9 +77,18 @@ struct WandSummary {
   int iterations = 0;
   double initial_rms_px = 0;    // after the initialisation
   double rms_px = 0;            // final, all cameras
-  double wand_length_mean_mm = 0;  // from free per-marker triangulation with the final rig
+  // Wand length per frame with the final rig, over the frames with the wand seen by two
+  // cameras or more. Never the adjustment's own wands: those have the nominal length.
+  int wand_length_frames = 0;
+  // Free triangulation: each end marker on its own.
+  double wand_length_mean_mm = 0;
   double wand_length_std_mm = 0;
   double wand_length_noise_std_mm = 0;  // what the residual noise alone gives that std (first order)
+  // Joint triangulation: the frame's markers collinear at the known spacing ratios, the
+  // length free (for a 2-marker wand the same as free triangulation).
+  double wand_length_joint_mean_mm = 0;
+  double wand_length_joint_std_mm = 0;
+  double wand_length_joint_noise_std_mm = 0;  // first order, as above
   double seconds = 0;           // the whole calibration
   double bundle_seconds = 0;    // of which the bundle adjustment
   std::vector<CameraQuality> cameras;

@@ -2,6 +2,8 @@
 // wand as a rigid, exactly spaced set of collinear markers.
 #include "calibrate/wand_bundle.h"
 
+#include "calibrate/wand_cost.h"
+
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 
@@ -14,22 +16,7 @@ namespace mocap::calib {
 
 namespace {
 
-constexpr int kIntrSize = 9;  // fx fy cx cy k[5]
-
-// Pixel of a world point: the same maths as Intrinsics::ProjectCam, templated.
-template <typename T, typename K>
-void ProjectTemplated(LensModel model, const T* pose, const T* X, const K* intr, T* px) {
-  T p[3];
-  ceres::AngleAxisRotatePoint(pose, X, p);
-  p[0] += pose[3];
-  p[1] += pose[4];
-  p[2] += pose[5];
-  const T x = p[0] / p[2], y = p[1] / p[2];
-  T xd, yd;
-  Intrinsics::DistortWith(model, intr + 4, x, y, &xd, &yd);
-  px[0] = intr[0] * xd + intr[2];
-  px[1] = intr[1] * yd + intr[3];
-}
+constexpr int kIntrSize = kWandIntrSize;  // fx fy cx cy k[5]
 
 template <typename T>
 void WandPoint(int n, const double* off, const T* wand, int i, T* X) {
@@ -38,74 +25,6 @@ void WandPoint(int n, const double* off, const T* wand, int i, T* X) {
     return;
   }
   for (int k = 0; k < 3; ++k) X[k] = wand[k] + off[i] * wand[3 + k];
-}
-
-// Residuals of all markers of one observation; intrinsics fixed.
-template <int N>
-struct FixedIntrCost {
-  LensModel model;
-  double intr[kIntrSize];
-  double off[3];
-  double obs[2 * N];
-  template <typename T>
-  bool operator()(const T* pose, const T* wand, T* r) const {
-    for (int i = 0; i < N; ++i) {
-      T X[3], px[2];
-      WandPoint(N, off, wand, i, X);
-      ProjectTemplated(model, pose, X, intr, px);
-      r[2 * i] = px[0] - obs[2 * i];
-      r[2 * i + 1] = px[1] - obs[2 * i + 1];
-    }
-    return true;
-  }
-};
-
-// The same with the intrinsics as a parameter block.
-template <int N>
-struct FreeIntrCost {
-  LensModel model;
-  double off[3];
-  double obs[2 * N];
-  template <typename T>
-  bool operator()(const T* pose, const T* wand, const T* intr, T* r) const {
-    for (int i = 0; i < N; ++i) {
-      T X[3], px[2];
-      WandPoint(N, off, wand, i, X);
-      ProjectTemplated(model, pose, X, intr, px);
-      r[2 * i] = px[0] - obs[2 * i];
-      r[2 * i + 1] = px[1] - obs[2 * i + 1];
-    }
-    return true;
-  }
-};
-
-template <int N>
-ceres::CostFunction* MakeCost(const WandBundleProblem& p, const WandObservation& o,
-                              double* intr_fixed, bool free_intr, bool naive) {
-  constexpr int W = N == 1 ? 3 : 6;
-  const LensModel model = p.cameras[o.camera].intrinsics.model;
-  if (free_intr) {
-    auto* f = new FreeIntrCost<N>{model, {}, {}};
-    for (int i = 0; i < N; ++i) {
-      f->off[i] = p.offsets[i];
-      f->obs[2 * i] = o.Px(i).x();
-      f->obs[2 * i + 1] = o.Px(i).y();
-    }
-    if (naive)
-      return new ceres::NumericDiffCostFunction<FreeIntrCost<N>, ceres::CENTRAL, 2 * N, 6, W,
-                                                kIntrSize>(f);
-    return new ceres::AutoDiffCostFunction<FreeIntrCost<N>, 2 * N, 6, W, kIntrSize>(f);
-  }
-  auto* f = new FixedIntrCost<N>{model, {}, {}, {}};
-  std::copy(intr_fixed, intr_fixed + kIntrSize, f->intr);
-  for (int i = 0; i < N; ++i) {
-    f->off[i] = p.offsets[i];
-    f->obs[2 * i] = o.Px(i).x();
-    f->obs[2 * i + 1] = o.Px(i).y();
-  }
-  if (naive)
-    return new ceres::NumericDiffCostFunction<FixedIntrCost<N>, ceres::CENTRAL, 2 * N, 6, W>(f);
-  return new ceres::AutoDiffCostFunction<FixedIntrCost<N>, 2 * N, 6, W>(f);
 }
 
 std::array<double, kIntrSize> PackIntr(const Intrinsics& K) {
@@ -148,18 +67,29 @@ Pass Solve(const BundleOptions& opt, bool robust, WandBundleProblem* p) {
     poses[c] = {q.rvec.x(), q.rvec.y(), q.rvec.z(), q.tvec.x(), q.tvec.y(), q.tvec.z()};
     intr[c] = PackIntr(p->cameras[c].intrinsics);
   }
+  // One loss and one manifold of each kind shared by all blocks, owned here (and so
+  // declared before the problem that refers to them).
+  using PointDirection = ceres::ProductManifold<ceres::EuclideanManifold<3>, ceres::SphereManifold<3>>;
+  PointDirection point_direction;
+  ceres::SubsetManifold free_intr(kIntrSize, {6, 7, 8});
+  ceres::CauchyLoss cauchy(std::max(opt.robust_loss_px, 1e-9));
+  ceres::LossFunction* loss = robust && opt.robust_loss_px > 0 ? &cauchy : nullptr;
   ceres::Problem::Options po;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(po);
   std::vector<bool> cam_used(C, false), frame_in(p->wands.size(), false);
   Pass pass;
   for (const WandObservation& o : p->obs) {
     if (!o.inlier || !p->frame_used[o.frame]) continue;
-    ceres::CostFunction* cost = nullptr;
-    if (n == 1) cost = MakeCost<1>(*p, o, intr[o.camera].data(), opt.refine_intrinsics, opt.naive);
-    else if (n == 2) cost = MakeCost<2>(*p, o, intr[o.camera].data(), opt.refine_intrinsics, opt.naive);
-    else cost = MakeCost<3>(*p, o, intr[o.camera].data(), opt.refine_intrinsics, opt.naive);
-    ceres::LossFunction* loss =
-        robust && opt.robust_loss_px > 0 ? new ceres::CauchyLoss(opt.robust_loss_px) : nullptr;
+    double observed[6];
+    for (int i = 0; i < o.n; ++i) {
+      observed[2 * i] = o.Px(i).x();
+      observed[2 * i + 1] = o.Px(i).y();
+    }
+    ceres::CostFunction* cost =
+        NewWandCost(opt.derivatives, p->cameras[o.camera].intrinsics.model, n, p->offsets.data(),
+                    observed, intr[o.camera].data(), opt.refine_intrinsics);
     double* wand = p->wands[o.frame].data();
     if (opt.refine_intrinsics)
       problem.AddResidualBlock(cost, loss, poses[o.camera].data(), wand, intr[o.camera].data());
@@ -170,13 +100,11 @@ Pass Solve(const BundleOptions& opt, bool robust, WandBundleProblem* p) {
     pass.residuals += 2 * o.n;
   }
   if (pass.residuals == 0) return pass;
-  ceres::ParameterBlockOrdering* ordering = new ceres::ParameterBlockOrdering;
+  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
   for (size_t f = 0; f < p->wands.size(); ++f) {
     if (!frame_in[f]) continue;
     if (n >= 2) {
-      problem.SetManifold(p->wands[f].data(),
-                          new ceres::ProductManifold<ceres::EuclideanManifold<3>,
-                                                     ceres::SphereManifold<3>>());
+      problem.SetManifold(p->wands[f].data(), &point_direction);
       pass.parameters += 5;
     } else {
       pass.parameters += 3;
@@ -189,31 +117,40 @@ Pass Solve(const BundleOptions& opt, bool robust, WandBundleProblem* p) {
     if (c == p->fixed_camera) {
       problem.SetParameterBlockConstant(poses[c].data());
     } else if (n == 1 && c == p->scale_camera) {
-      problem.SetManifold(poses[c].data(),
-                          new ceres::ProductManifold<ceres::EuclideanManifold<3>,
-                                                     ceres::SphereManifold<3>>());
+      // The translation keeps its length: the distance to the fixed camera at the origin.
+      problem.SetManifold(poses[c].data(), &point_direction);
       pass.parameters += 5;
     } else {
       pass.parameters += 6;
     }
     if (opt.refine_intrinsics) {
       ordering->AddElementToGroup(intr[c].data(), 1);
-      problem.SetManifold(intr[c].data(), new ceres::SubsetManifold(kIntrSize, {6, 7, 8}));
+      problem.SetManifold(intr[c].data(), &free_intr);
       pass.parameters += 6;
     }
   }
   ceres::Solver::Options so;
   so.max_num_iterations = opt.max_iterations;
   so.num_threads = std::max(1, opt.threads);
-  so.function_tolerance = 1e-12;
+  so.function_tolerance = opt.function_tolerance;
   so.gradient_tolerance = 1e-12;
   so.parameter_tolerance = 1e-12;
-  if (opt.naive) {
-    delete ordering;  // Ceres' defaults: no ordering, SPARSE_NORMAL_CHOLESKY
-  } else {
-    so.linear_solver_type = C <= 64 ? ceres::DENSE_SCHUR : ceres::SPARSE_SCHUR;
-    so.linear_solver_ordering.reset(ordering);
+  switch (opt.solver) {
+    case BundleLinearSolver::kDenseSchur:
+      so.linear_solver_type = ceres::DENSE_SCHUR;
+      break;
+    case BundleLinearSolver::kSparseSchur:
+      so.linear_solver_type = ceres::SPARSE_SCHUR;
+      break;
+    case BundleLinearSolver::kIterativeSchur:
+      so.linear_solver_type = ceres::ITERATIVE_SCHUR;
+      so.preconditioner_type = ceres::SCHUR_JACOBI;
+      break;
+    case BundleLinearSolver::kSparseNormalCholesky:
+      so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+      break;
   }
+  if (opt.solver != BundleLinearSolver::kSparseNormalCholesky) so.linear_solver_ordering = ordering;
   ceres::Solver::Summary sum;
   ceres::Solve(so, &problem, &sum);
   pass.iterations = static_cast<int>(sum.iterations.size());

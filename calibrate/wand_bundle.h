@@ -35,15 +35,32 @@ struct WandBundleProblem {
   int scale_camera = 1;                      // one LED only: its distance to fixed_camera is kept
 };
 
+// How the residuals are differentiated (calibrate/wand_cost.h).
+enum class WandDerivatives { kAnalytic, kAutomatic, kNumeric };
+
+// Linear solvers of the adjustment's steps. All but the last eliminate the wand blocks
+// (Schur complement) and solve the reduced camera system; SPARSE_SCHUR was the fastest
+// in bench/bench_calibrate.cpp even for 8 cameras (docs/calibration.md).
+enum class BundleLinearSolver {
+  kSparseSchur,            // reduced camera system factored as a sparse matrix
+  kDenseSchur,             // the same, as a dense matrix
+  kIterativeSchur,         // conjugate gradients on the implicit Schur complement, SCHUR_JACOBI
+  kSparseNormalCholesky,   // no elimination: Ceres' default
+};
+
 struct BundleOptions {
   double robust_loss_px = 1.0;     // Cauchy scale of the first pass; <= 0 for none
   double outlier_sigmas = 5.0;     // after the robust pass, drop observations beyond this; <= 0: no second pass
   bool refine_intrinsics = false;  // fx, fy, cx, cy and the first two distortion terms per camera
   int max_iterations = 100;
   int threads = 2;
-  // The obvious alternative, for comparisons: numeric differentiation and Ceres' default
-  // linear solver instead of analytic structure and the Schur complement.
-  bool naive = false;
+  // Defaults are the fast setup; the others exist for the benchmark's comparisons.
+  WandDerivatives derivatives = WandDerivatives::kAnalytic;
+  BundleLinearSolver solver = BundleLinearSolver::kSparseSchur;
+  // Ceres' function tolerance: stop when the cost changes by less than this fraction of
+  // itself. At 1e-10 the parameters are within about sqrt(1e-10 x residuals) standard
+  // deviations of the optimum (0.004 for the 141,768 residuals of studio-8 x 3000 frames).
+  double function_tolerance = 1e-10;
 };
 
 struct BundleSummary {

@@ -5,9 +5,12 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <memory>
+#include <random>
 
 #include "calibrate/geometry.h"
 #include "calibrate/wand.h"
+#include "calibrate/wand_cost.h"
 #include "core/error.h"
 #include "core/rotation.h"
 #include "data-synth/rig.h"
@@ -75,11 +78,19 @@ void ExpectAccurate(const Outcome& o, double centre_tol_m, double angle_tol_deg)
   // The free triangulation's length scatter is bounded below by the centroid noise; a
   // good calibration adds nothing to it.
   EXPECT_LT(o.summary.wand_length_std_mm, kWandStdExcess * o.summary.wand_length_noise_std_mm);
+  // The same for the joint triangulation (collinear at the known ratios, length free).
+  EXPECT_LT(o.summary.wand_length_joint_std_mm,
+            kWandStdExcess * o.summary.wand_length_joint_noise_std_mm);
+  EXPECT_GT(o.summary.wand_length_frames, 0);
   for (double e : o.cmp.centre_error_m) EXPECT_TRUE(std::isfinite(e));
-  std::printf("rms %.5f px (floor %.5f), centres max %.4f mm, angle max %.5f deg, wand %.3f +- %.3f mm (noise alone %.3f), %.2f s\n",
+  std::printf("rms %.5f px (floor %.5f), centres max %.4f mm, angle max %.5f deg, wand free %.3f +- %.3f mm "
+              "(noise alone %.3f), joint %.3f +- %.3f mm (noise alone %.3f), %d frames, %.2f s (adjustment %.2f s)\n",
               o.summary.rms_px, floor, 1000 * o.cmp.max_centre_error_m,
               Rad2Deg(o.cmp.max_angle_error_rad), o.summary.wand_length_mean_mm,
-              o.summary.wand_length_std_mm, o.summary.wand_length_noise_std_mm, o.summary.seconds);
+              o.summary.wand_length_std_mm, o.summary.wand_length_noise_std_mm,
+              o.summary.wand_length_joint_mean_mm, o.summary.wand_length_joint_std_mm,
+              o.summary.wand_length_joint_noise_std_mm, o.summary.wand_length_frames,
+              o.summary.seconds, o.summary.bundle_seconds);
 }
 
 TEST(WandCalibration, ThreeMarkerWandReachesTheFloor) {
@@ -185,6 +196,117 @@ TEST(WandRefine, BumpedCameraIsReposed) {
   bool named = false;
   for (const auto& m : s.warnings) named |= m.find("'cam3' had moved") != std::string::npos;
   EXPECT_TRUE(named);
+}
+
+}  // namespace
+}  // namespace mocap::calib
+
+namespace mocap::calib {
+namespace {
+
+// The hand-written Jacobians of the adjustment against Ceres' automatic derivatives of
+// the templated residuals, which are exact to rounding.
+constexpr double kJacobianRelTol = 1e-9;  // largest entry difference / largest entry, per block
+
+// Largest |a - b| over a row-major block, relative to its largest |b|.
+double RelativeDifference(const std::vector<double>& a, const std::vector<double>& b) {
+  double diff = 0, scale = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    diff = std::max(diff, std::abs(a[i] - b[i]));
+    scale = std::max(scale, std::abs(b[i]));
+  }
+  return scale > 0 ? diff / scale : diff;
+}
+
+struct JacobianCase {
+  LensModel model;
+  int markers;
+  bool free_intrinsics;
+};
+
+class WandJacobian : public ::testing::TestWithParam<JacobianCase> {};
+
+TEST_P(WandJacobian, AnalyticMatchesAutomatic) {
+  const JacobianCase jc = GetParam();
+  const int n = jc.markers;
+  const Rig rig = synth::MakeStudioRig();
+  std::mt19937_64 rng(11 + n);
+  std::uniform_real_distribution<double> u(-1, 1);
+  const double offsets[3] = {0, n == 3 ? 0.2 : 0.5, 0.5};
+  int checked = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const Camera& cam = rig.cameras[trial % rig.size()];
+    const Intrinsics& K = cam.intrinsics;
+    double intr[kWandIntrSize] = {K.fx, K.fy, K.cx, K.cy, -0.21, 0.06, 0.0012, -0.0007, 0.012};
+    if (jc.model == LensModel::kFisheyeKB) {
+      const double kb[5] = {0.04, -0.012, 0.003, -0.0004, 0};
+      std::copy(kb, kb + 5, intr + 4);
+    }
+    // Poses from the studio, one at the identity (the fixed camera's), one with a tiny
+    // rotation; wands 3..6 m in front of the camera, turned every way.
+    double pose[6];
+    Eigen::Vector3d rvec = cam.pose.rvec, tvec = cam.pose.tvec;
+    if (trial == 0) rvec.setZero(), tvec.setZero();
+    if (trial == 1) rvec = Eigen::Vector3d(1e-9, -2e-9, 5e-10), tvec.setZero();
+    for (int a = 0; a < 3; ++a) pose[a] = rvec[a], pose[3 + a] = tvec[a];
+    const CameraPose cp{rvec, tvec};
+    const Eigen::Vector3d in_cam(0.8 * u(rng), 0.6 * u(rng), 4.5 + 1.5 * u(rng));
+    const Eigen::Vector3d X0 = cp.R().transpose() * (in_cam - tvec);
+    const Eigen::Vector3d d = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    double wand[6] = {X0.x(), X0.y(), X0.z(), d.x(), d.y(), d.z()};
+    double observed[6];
+    for (double& v : observed) v = 640 + 400 * u(rng);
+    std::unique_ptr<ceres::CostFunction> analytic(NewWandCost(
+        WandDerivatives::kAnalytic, jc.model, n, offsets, observed, intr, jc.free_intrinsics));
+    std::unique_ptr<ceres::CostFunction> automatic(NewWandCost(
+        WandDerivatives::kAutomatic, jc.model, n, offsets, observed, intr, jc.free_intrinsics));
+    const std::vector<int32_t>& sizes = automatic->parameter_block_sizes();
+    ASSERT_EQ(analytic->parameter_block_sizes(), sizes);
+    ASSERT_EQ(analytic->num_residuals(), 2 * n);
+    const double* params[3] = {pose, wand, intr};
+    std::vector<std::vector<double>> ja(sizes.size()), jb(sizes.size());
+    double* pa[3];
+    double* pb[3];
+    for (size_t k = 0; k < sizes.size(); ++k) {
+      ja[k].assign(2 * n * sizes[k], 0);
+      jb[k].assign(2 * n * sizes[k], 0);
+      pa[k] = ja[k].data();
+      pb[k] = jb[k].data();
+    }
+    std::vector<double> ra(2 * n), rb(2 * n), r_only(2 * n);
+    ASSERT_TRUE(analytic->Evaluate(params, ra.data(), pa));
+    ASSERT_TRUE(automatic->Evaluate(params, rb.data(), pb));
+    ASSERT_TRUE(analytic->Evaluate(params, r_only.data(), nullptr));
+    EXPECT_LT(RelativeDifference(ra, rb), 1e-12);
+    EXPECT_EQ(ra, r_only);
+    for (size_t k = 0; k < sizes.size(); ++k)
+      EXPECT_LT(RelativeDifference(ja[k], jb[k]), kJacobianRelTol) << "block " << k << ", trial " << trial;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 40);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Models, WandJacobian,
+    ::testing::Values(JacobianCase{LensModel::kPinholeRadtan, 3, false},
+                      JacobianCase{LensModel::kPinholeRadtan, 2, false},
+                      JacobianCase{LensModel::kPinholeRadtan, 1, false},
+                      JacobianCase{LensModel::kPinholeRadtan, 3, true},
+                      JacobianCase{LensModel::kFisheyeKB, 3, false},
+                      JacobianCase{LensModel::kFisheyeKB, 2, true},
+                      JacobianCase{LensModel::kFisheyeKB, 1, true}));
+
+TEST(WandJacobian, PointBehindTheCameraFailsTheEvaluation) {
+  const double offsets[3] = {0, 0.5, 0};
+  const double observed[4] = {100, 100, 200, 200};
+  const double intr[kWandIntrSize] = {1000, 1000, 640, 512, 0, 0, 0, 0, 0};
+  std::unique_ptr<ceres::CostFunction> cost(
+      NewWandCost(WandDerivatives::kAnalytic, LensModel::kPinholeRadtan, 2, offsets, observed, intr, false));
+  const double pose[6] = {0, 0, 0, 0, 0, 0};
+  const double wand[6] = {0, 0, -3, 0, 0, 1};  // both markers behind the camera
+  const double* params[2] = {pose, wand};
+  double r[4];
+  EXPECT_FALSE(cost->Evaluate(params, r, nullptr));
 }
 
 }  // namespace
