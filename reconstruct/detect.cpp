@@ -5,6 +5,7 @@
 #include "reconstruct/detect.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 namespace mocap {
@@ -12,6 +13,8 @@ namespace mocap {
 bool DetectOptions::IsValid(std::string* e) const {
   if (threshold < 1 || threshold > 65535) return *e = "threshold must be 1..65535", false;
   if (min_area < 1 || max_area < min_area) return *e = "need 1 <= min_area <= max_area", false;
+  if (!(max_elongation == 0 || max_elongation >= 1)) return *e = "max elongation must be 0 (off) or >= 1", false;
+  if (shape_min_area < 0) return *e = "shape min area must be >= 0", false;
   return true;
 }
 
@@ -23,7 +26,7 @@ struct Run {
 };
 
 struct Moments {
-  double w = 0, wx = 0, wy = 0;
+  double w = 0, wx = 0, wy = 0, wxx = 0, wyy = 0, wxy = 0;
   int area = 0;
   int parent = -1;  // union-find; -1: a root
   int x0 = 1 << 30, x1 = -1, y0 = 1 << 30, y1 = -1;  // bounding box
@@ -35,6 +38,17 @@ int Root(std::vector<Moments>& m, int i) {
     i = m[i].parent;
   }
   return i;
+}
+
+// Ratio of the principal second moments of a blob's weights about its centroid: 1 for
+// a disc, about 5 for two equal discs that touch.
+double Elongation(const Moments& m) {
+  const double cx = m.wx / m.w, cy = m.wy / m.w;
+  const double sxx = m.wxx / m.w - cx * cx, syy = m.wyy / m.w - cy * cy, sxy = m.wxy / m.w - cx * cy;
+  const double half_tr = 0.5 * (sxx + syy);
+  const double r = std::sqrt(std::max(0.0, 0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy));
+  const double lo = half_tr - r, hi = half_tr + r;
+  return lo > 1e-12 ? hi / lo : 1e9;
 }
 
 // Median of a sparse sample of pixels: the dark background's level.
@@ -92,6 +106,9 @@ std::vector<Centroid> Detect(const Image& img, const P* data, const DetectOption
         m.w += w;
         m.wx += w * x;
         m.wy += w * y;
+        m.wxx += w * x * x;
+        m.wyy += w * y * y;
+        m.wxy += w * x * y;
         ++m.area;
         ++x;
       }
@@ -116,6 +133,9 @@ std::vector<Centroid> Detect(const Image& img, const P* data, const DetectOption
         K.w += D.w;
         K.wx += D.wx;
         K.wy += D.wy;
+        K.wxx += D.wxx;
+        K.wyy += D.wyy;
+        K.wxy += D.wxy;
         K.area += D.area;
         K.x0 = std::min(K.x0, D.x0);
         K.x1 = std::max(K.x1, D.x1);
@@ -148,7 +168,7 @@ std::vector<Centroid> Detect(const Image& img, const P* data, const DetectOption
       crowded = n.x1 >= x0 - 1 && n.x0 <= x1 + 1 && n.y1 >= y0 - 1 && n.y0 <= y1 + 1;
     }
     if (crowded) continue;
-    double w = 0, wx = 0, wy = 0;
+    double w = 0, wx = 0, wy = 0, wxx = 0, wyy = 0, wxy = 0;
     for (int y = y0; y <= y1; ++y) {
       const P* row = data + size_t(y) * W;
       for (int x = x0; x <= x1; ++x) {
@@ -157,12 +177,18 @@ std::vector<Centroid> Detect(const Image& img, const P* data, const DetectOption
         w += v;
         wx += v * x;
         wy += v * y;
+        wxx += v * x * x;
+        wyy += v * y * y;
+        wxy += v * x * y;
       }
     }
     if (w > 0) {
       m.w = w;
       m.wx = wx;
       m.wy = wy;
+      m.wxx = wxx;
+      m.wyy = wyy;
+      m.wxy = wxy;
     }
   }
   for (size_t i = 0; i < mom.size(); ++i) {
@@ -178,6 +204,10 @@ std::vector<Centroid> Detect(const Image& img, const P* data, const DetectOption
       continue;
     }
     if (m.w <= 0) continue;
+    if (o.max_elongation > 0 && m.area >= o.shape_min_area && Elongation(m) > o.max_elongation) {
+      ++s.rejected_shape;
+      continue;
+    }
     Centroid c;
     c.x = m.wx / m.w;
     c.y = m.wy / m.w;

@@ -16,6 +16,10 @@ struct DetectOptions {
   int max_area = 2000;         // largest blob, pixels (bigger ones are reflections or merged)
   int rim_margin = 3;          // grey levels above the background that count in a blob's rim;
                                // -1: centroids from the thresholded pixels only
+  double max_elongation = 1.5; // ratio of a blob's principal second moments above which it
+                               // is dropped (two touching markers, or one partly hidden by
+                               // another, give a biased centroid); 0: keep every shape
+  int shape_min_area = 12;     // blobs smaller than this are too coarse to judge by shape
   bool IsValid(std::string* error) const;
 };
 
@@ -23,6 +27,7 @@ struct DetectStats {
   int blobs = 0;           // connected components found
   int rejected_small = 0;  // below min_area
   int rejected_large = 0;  // above max_area
+  int rejected_shape = 0;  // elongated beyond max_elongation
   int background = 0;      // the background level used
 };
 

@@ -12,6 +12,8 @@ bool CorrespondOptions::IsValid(std::string* e) const {
   if (!(max_ray_distance > 0)) return *e = "max ray distance must be positive", false;
   if (!(max_reprojection > 0)) return *e = "max reprojection must be positive", false;
   if (min_rays < 2) return *e = "min rays must be at least 2", false;
+  if (!(outlier_px >= 0)) return *e = "outlier px must be >= 0", false;
+  if (!(outlier_ratio >= 1)) return *e = "outlier ratio must be >= 1", false;
   return true;
 }
 
@@ -157,6 +159,36 @@ bool Solve(const Rig& rig, const CorrespondOptions& o, Hypothesis* h) {
   return false;
 }
 
+// Drops, one at a time, the ray that lies farthest from the point triangulated from
+// the other rays, while it is an outlier (see CorrespondOptions::outlier_px).
+void RejectOutlierRays(const Rig& rig, const CorrespondOptions& o, Hypothesis* h) {
+  if (!(o.outlier_px > 0)) return;
+  const size_t keep = static_cast<size_t>(std::max(o.min_rays, 2));
+  std::vector<const Observation*> others;
+  while (h->obs.size() > keep) {
+    double worst = -1, worst_others = 0;
+    size_t wi = 0;
+    for (size_t i = 0; i < h->obs.size(); ++i) {
+      others.clear();
+      for (size_t j = 0; j < h->obs.size(); ++j)
+        if (j != i) others.push_back(h->obs[j]);
+      Eigen::Vector3d Y = h->X;  // already close: two Gauss-Newton steps suffice
+      const double rms = RefinePoint(rig, others, &Y, 2);
+      Eigen::Vector2d px;
+      if (!rig.cameras[h->obs[i]->camera].Project(Y, &px)) continue;
+      const double e = (px - h->obs[i]->px).norm();
+      if (e > worst) {
+        worst = e;
+        worst_others = rms;
+        wi = i;
+      }
+    }
+    if (worst <= std::max(o.outlier_px, o.outlier_ratio * worst_others)) return;
+    h->obs.erase(h->obs.begin() + wi);
+    h->residual = RefinePoint(rig, h->obs, &h->X);
+  }
+}
+
 }  // namespace
 
 std::vector<Point3D> CorrespondFrame(const Rig& rig, const std::vector<std::vector<Observation>>& obs,
@@ -206,6 +238,7 @@ std::vector<Point3D> CorrespondFrame(const Rig& rig, const std::vector<std::vect
       h.obs = free;
       if (!Solve(rig, o, &h)) continue;
     }
+    RejectOutlierRays(rig, o, &h);
     Point3D p;
     p.position = h.X;
     p.residual_px = h.residual;

@@ -31,6 +31,12 @@ struct CorrespondOptions {
   double max_reprojection = 1.5;   // pixels: a camera supports a point within this distance
   int min_rays = 2;                // fewest cameras for a point
   double min_depth = 0.2;          // metres in front of every camera that sees the point
+  // Leave-one-out test of each accepted point's rays: the ray farthest (in pixels) from
+  // the point triangulated from the others is dropped while that distance exceeds both
+  // outlier_px and outlier_ratio x the others' RMS residual (a merged or partly hidden
+  // blob's centroid is off by a fraction of a pixel, too little for max_reprojection).
+  double outlier_px = 0.15;        // pixels; 0: no test
+  double outlier_ratio = 5;        // times the other rays' RMS reprojection residual
   bool IsValid(std::string* error) const;
 };
 

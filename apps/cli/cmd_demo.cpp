@@ -33,6 +33,16 @@ Runner SetupDemo(CLI::App* app) {
   app->add_option("--reflections", a->o.synth.render.reflections, "static reflections per camera")
       ->capture_default_str();
   app->add_option("--flicker", a->o.synth.render.flicker, "relative marker flicker")->capture_default_str();
+  app->add_option("--dropout", a->o.dropout, "fraction of marker views hidden at random per camera and frame")
+      ->capture_default_str();
+  app->add_option("--max-elongation", a->o.detect.max_elongation,
+                  "drop blobs more elongated than this (second-moment ratio; 0: keep all)")
+      ->capture_default_str();
+  app->add_option("--outlier-px", a->o.reconstruct.correspond.outlier_px,
+                  "drop a ray this far from the point of the others (pixels; 0: never)")
+      ->capture_default_str();
+  app->add_option("--static-mask", a->o.reconstruct.mask.enabled, "mask static spots (reflections)")
+      ->capture_default_str();
   app->add_flag("--save-frames", a->o.save_frames, "also write the rendered frames as PNG");
   app->add_option("--threads", a->o.threads, "worker threads (0: one per core)")->capture_default_str();
   app->add_option("--report", a->report, "write the figures as JSON");

@@ -30,6 +30,9 @@ void AddDetectOptions(CLI::App* app, DetectOptions* o) {
       ->capture_default_str();
   app->add_option("--min-area", o->min_area, "smallest blob, pixels")->capture_default_str();
   app->add_option("--max-area", o->max_area, "largest blob, pixels")->capture_default_str();
+  app->add_option("--max-elongation", o->max_elongation,
+                  "drop blobs more elongated than this (second-moment ratio; 0: keep all)")
+      ->capture_default_str();
 }
 
 // Detects markers in every frame of a session's frames/ folder.
@@ -127,6 +130,14 @@ Runner SetupReconstruct(CLI::App* app) {
   app->add_option("--max-ray-distance", a->o.correspond.max_ray_distance, "metres")->capture_default_str();
   app->add_option("--max-reprojection", a->o.correspond.max_reprojection, "pixels")->capture_default_str();
   app->add_option("--min-rays", a->o.correspond.min_rays, "fewest cameras per point")->capture_default_str();
+  app->add_option("--outlier-px", a->o.correspond.outlier_px,
+                  "drop a ray this far from the point of the others (pixels; 0: never)")
+      ->capture_default_str();
+  app->add_option("--outlier-ratio", a->o.correspond.outlier_ratio,
+                  "... and this many times the others' RMS residual")
+      ->capture_default_str();
+  app->add_option("--static-mask", a->o.mask.enabled, "mask static spots (reflections) before matching")
+      ->capture_default_str();
   app->add_option("--track-gate", a->o.track.gate, "metres")->capture_default_str();
   app->add_option("--threads", a->o.threads, "worker threads (0: one per core)");
   AddDetectOptions(app, &a->d);

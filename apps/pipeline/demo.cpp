@@ -23,6 +23,7 @@ using Clock = std::chrono::steady_clock;
 bool DemoOptions::IsValid(std::string* e) const {
   if (!synth.IsValid(e) || !detect.IsValid(e) || !reconstruct.IsValid(e) || !ik.IsValid(e)) return false;
   if (out_dir.empty()) return *e = "no output folder", false;
+  if (!(dropout >= 0 && dropout < 1)) return *e = "dropout must be in [0, 1)", false;
   return true;
 }
 
@@ -48,6 +49,35 @@ MarkerTrajectories ReadMarkers(const std::string& path) {
   if (e == ".trc") return ReadTrc(path);
   if (e == ".csv") return ReadMarkersCsv(path);
   throw Error(path + ": unsupported marker file type '" + e + "' (.c3d, .trc or .csv)");
+}
+
+void ApplyDropouts(synth::SynthTruth* t, double fraction, uint64_t seed) {
+  if (!(fraction > 0)) return;
+  // A hash of (seed, frame, camera, marker) to [0, 1): independent of thread order.
+  auto uniform = [seed](uint64_t f, uint64_t c, uint64_t k) {
+    uint64_t z = seed * 0x9E3779B97F4A7C15ull ^ (f << 32) ^ (c << 20) ^ k;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return (z >> 11) * (1.0 / 9007199254740992.0);
+  };
+  for (size_t f = 0; f < t->views.size(); ++f)
+    for (size_t c = 0; c < t->views[f].size(); ++c) {
+      auto& v = t->views[f][c];
+      for (size_t k = 0; k < v.size(); ++k)
+        if (v[k].in_front && !v[k].occluded && uniform(f, c, k) < fraction) v[k].occluded = true;
+      // The same rule as synth::ViewMarkers: images closer than the sum of the radii plus
+      // a pixel merge.
+      for (auto& m : v) m.merged = false;
+      for (size_t i = 0; i < v.size(); ++i) {
+        if (!v[i].in_front || v[i].occluded) continue;
+        for (size_t j = i + 1; j < v.size(); ++j) {
+          if (!v[j].in_front || v[j].occluded) continue;
+          const double lim = v[i].radius_px + v[j].radius_px + 1.0;
+          if ((v[i].px - v[j].px).squaredNorm() < lim * lim) v[i].merged = v[j].merged = true;
+        }
+      }
+    }
 }
 
 Detections DetectSynthetic(const synth::SynthTruth& t, const synth::RenderOptions& render,
@@ -92,7 +122,8 @@ DemoResult RunDemo(const DemoOptions& o, const StageProgress& progress) {
   synth::SynthSessionOptions so = o.synth;
   so.write_frames = o.save_frames;
   so.threads = o.threads;
-  const synth::SynthTruth truth = synth::MakeSynthTruth(so);
+  synth::SynthTruth truth = synth::MakeSynthTruth(so);
+  ApplyDropouts(&truth, o.dropout, so.render.seed);
   synth::WriteSynthSession(r.session_dir, so, truth, [&](long d, long n) {
     if (progress) progress("write frames", d, n);
   });
@@ -127,6 +158,9 @@ DemoResult RunDemo(const DemoOptions& o, const StageProgress& progress) {
   EvalOptions eo;
   EvaluateDetections(truth, det, eo, &rep);
   EvaluateMarkers(truth, markers, eo, &rep);
+  EvaluateTrueCorrespondences(truth, det, eo, &rep);
+  rep.Add("reconstruct", "static spots masked", rs.static_spots, "count");
+  rep.Add("reconstruct", "cameras per point", rs.mean_rays, "count");
   rep.Add("label", "trajectories labelled at the T-pose", rs.label.labelled_tracks, "count");
   rep.Add("label", "trajectories labelled later", rs.label.relabelled_tracks, "count");
   rep.Add("label", "unlabelled trajectories kept", rs.label.unlabelled_tracks, "count");

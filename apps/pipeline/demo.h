@@ -16,6 +16,8 @@ struct DemoOptions {
   DetectOptions detect;
   ReconstructOptions reconstruct;
   IKOptions ik;
+  double dropout = 0;                // fraction of marker views hidden at random, per camera
+                                     // and frame (as by a passing occluder); in the truth too
   std::string out_dir;               // where the session and results go
   bool save_frames = false;          // also write frames/ as PNG
   std::string report_html;           // also write the visual reconstruction report here
@@ -32,6 +34,11 @@ struct DemoResult {
 using StageProgress = std::function<void(const std::string&, long, long)>;
 
 DemoResult RunDemo(const DemoOptions& opt, const StageProgress& progress = {});
+
+// Hides each in-front, unoccluded marker view with probability `fraction` (marks it
+// occluded, so it is not rendered and does not count as seen) and recomputes which of
+// the remaining views merge. Deterministic for a seed.
+void ApplyDropouts(synth::SynthTruth* truth, double fraction, uint64_t seed);
 
 // Renders every frame of a synthetic session in memory and detects markers in it.
 Detections DetectSynthetic(const synth::SynthTruth& truth, const synth::RenderOptions& render,

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "core/error.h"
+#include "reconstruct/triangulate.h"
 
 namespace mocap {
 
@@ -65,6 +66,10 @@ void EvaluateMarkers(const synth::SynthTruth& t, const MarkerTrajectories& m, co
   for (int k = 0; k < K; ++k) col[k] = m.Find(t.markers.labels[k]);
   double sq = 0, maxe = 0;
   long n3d = 0, seen2 = 0, recon = 0, labelled2 = 0, labelled = 0, correct = 0, ghosts = 0, out_samples = 0;
+  long swapped = 0;
+  // Per output column: the current and the longest run of consecutive ghost samples.
+  std::vector<int> ghost_run(m.num_markers(), 0);
+  int longest_ghost = 0;
   for (int f = 0; f < F; ++f) {
     for (int k = 0; k < K; ++k) {
       int cams = 0;
@@ -78,6 +83,13 @@ void EvaluateMarkers(const synth::SynthTruth& t, const MarkerTrajectories& m, co
           sq += e * e;
           maxe = std::max(maxe, e);
           ++n3d;
+        } else {
+          // A swap: the label sits on another true marker.
+          for (int j = 0; j < K; ++j)
+            if (j != k && (m.at(f, col[k]) - t.markers.at(f, j)).norm() < o.match_m) {
+              ++swapped;
+              break;
+            }
         }
       }
       if (cams < 2) continue;
@@ -90,11 +102,16 @@ void EvaluateMarkers(const synth::SynthTruth& t, const MarkerTrajectories& m, co
         }
     }
     for (int j = 0; j < m.num_markers(); ++j) {
-      if (!m.valid(f, j)) continue;
-      ++out_samples;
-      bool near = false;
-      for (int k = 0; k < K && !near; ++k) near = (m.at(f, j) - t.markers.at(f, k)).norm() < o.match_m;
-      ghosts += !near;
+      bool ghost = false;
+      if (m.valid(f, j)) {
+        ++out_samples;
+        bool near = false;
+        for (int k = 0; k < K && !near; ++k) near = (m.at(f, j) - t.markers.at(f, k)).norm() < o.match_m;
+        ghost = !near;
+      }
+      ghosts += ghost;
+      ghost_run[j] = ghost ? ghost_run[j] + 1 : 0;
+      longest_ghost = std::max(longest_ghost, ghost_run[j]);
     }
   }
   rep->Add("reconstruct", "3D error RMS", n3d ? 1000 * std::sqrt(sq / n3d) : NAN, "mm", "< 1");
@@ -103,8 +120,54 @@ void EvaluateMarkers(const synth::SynthTruth& t, const MarkerTrajectories& m, co
            "%", ">= 95");
   rep->Add("label", "labelled samples correct", labelled ? 100.0 * correct / labelled : NAN, "%", "> 99");
   rep->Add("label", "samples seen by 2+ cameras labelled", seen2 ? 100.0 * labelled2 / seen2 : NAN, "%");
+  rep->Add("label", "swapped samples", static_cast<double>(swapped), "count");
   rep->Add("reconstruct", "ghost samples", static_cast<double>(ghosts), "count");
+  rep->Add("reconstruct", "longest ghost run", longest_ghost, "frames");
   rep->Add("reconstruct", "output samples", static_cast<double>(out_samples), "count");
+}
+
+void EvaluateTrueCorrespondences(const synth::SynthTruth& t, const Detections& det, const EvalOptions& o,
+                                 Report* rep) {
+  const int F = std::min(det.num_frames(), static_cast<int>(t.views.size()));
+  const int C = std::min(det.num_cameras, t.rig.size());
+  const int K = t.markers.num_markers();
+  double sq_all = 0, sq_clean = 0;
+  long n_all = 0, n_clean = 0;
+  for (int f = 0; f < F; ++f) {
+    const auto obs = PrepareObservations(t.rig, det.frames[f]);
+    for (int k = 0; k < K; ++k) {
+      std::vector<const Observation*> all, clean;
+      for (int c = 0; c < C; ++c) {
+        const synth::MarkerView& v = t.views[f][c][k];
+        if (!v.in_front || v.occluded) continue;
+        const Observation* best = nullptr;
+        double bd = o.match_px;
+        for (const Observation& x : obs[c]) {
+          const double d = (x.px - v.px).norm();
+          if (d < bd) {
+            bd = d;
+            best = &x;
+          }
+        }
+        if (!best) continue;
+        all.push_back(best);
+        if (!v.merged) clean.push_back(best);
+      }
+      auto solve = [&](const std::vector<const Observation*>& rays, double* sq, long* n) {
+        Eigen::Vector3d X;
+        if (rays.size() < 2 || !TriangulateRays(rays, &X)) return;
+        RefinePoint(t.rig, rays, &X);
+        *sq += (X - t.markers.at(f, k)).squaredNorm();
+        ++*n;
+      };
+      solve(all, &sq_all, &n_all);
+      solve(clean, &sq_clean, &n_clean);
+    }
+  }
+  rep->Add("reconstruct", "3D error RMS, true correspondences", n_all ? 1000 * std::sqrt(sq_all / n_all) : NAN,
+           "mm");
+  rep->Add("reconstruct", "3D error RMS, true correspondences, clean views",
+           n_clean ? 1000 * std::sqrt(sq_clean / n_clean) : NAN, "mm");
 }
 
 void EvaluateMotion(const synth::SynthTruth& t, const Skeleton& skel, const Motion& m, Report* rep) {

@@ -17,9 +17,18 @@ struct EvalOptions {
 void EvaluateDetections(const synth::SynthTruth& truth, const Detections& det, const EvalOptions& opt,
                         Report* report);
 // 3D error (mm RMS) of labelled markers, % of samples seen by 2+ cameras reconstructed,
-// % labelled correctly, ghost samples.
+// % labelled correctly, swapped samples (a label on another true marker), ghost samples
+// and the longest run of consecutive ghost samples in one output trajectory.
 void EvaluateMarkers(const synth::SynthTruth& truth, const MarkerTrajectories& m, const EvalOptions& opt,
                      Report* report);
+// The reference for the 3D stage: every true marker triangulated (least squares, then
+// Gauss-Newton on reprojection error, all rays kept) from the detections that truly
+// belong to it, i.e. the nearest detection within match_px of its true pixel in every
+// camera where it is in front and not hidden by the body. "3D error RMS, true
+// correspondences" is over markers with 2+ such rays; "..., clean views" uses only the
+// views that touch no other marker's image (the floor the centroid noise allows).
+void EvaluateTrueCorrespondences(const synth::SynthTruth& truth, const Detections& det,
+                                 const EvalOptions& opt, Report* report);
 // Joint-angle error (deg RMS over non-root joints), root and joint position errors.
 void EvaluateMotion(const synth::SynthTruth& truth, const Skeleton& skel, const Motion& motion,
                     Report* report);

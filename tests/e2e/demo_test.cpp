@@ -10,6 +10,9 @@
 #include "apps/pipeline/demo.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
+#include "formats/image_io.h"
+#include "formats/rig_json.h"
+#include "formats/session.h"
 #include "test_util.h"
 
 namespace mocap {
@@ -17,17 +20,34 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The foundation's figures (issue: 3D error under 1 mm RMS, 95 % reconstructed).
-constexpr double kMax3dErrorMm = 1.0;
-constexpr double kMinReconstructedPct = 95.0;
-constexpr double kMinLabelledCorrectPct = 99.0;
-constexpr double kMaxCentroidErrorPx = 0.1;
+// The reconstruction issue's figures (docs/accuracy.md, "Robustness"): 3D error under
+// 0.3 mm RMS and within 1.2x of triangulating the true correspondences from the same
+// centroids, 99.5 % of samples seen by 2+ cameras reconstructed and labelled correctly,
+// no swaps, no ghost lasting more than 2 frames, centroids under 0.05 px RMS; with and
+// without 10 static reflections per camera and 5 % random dropouts.
+constexpr double kMax3dErrorMm = 0.3;
+constexpr double kMaxRatioToTrueCorrespondences = 1.2;
+constexpr double kMinReconstructedPct = 99.5;
+constexpr double kMinLabelledCorrectPct = 99.5;
+constexpr double kMaxCentroidErrorPx = 0.05;
+constexpr double kMaxGhostRunFrames = 2;
 constexpr double kMaxJointAngleDeg = 1.0;
 
 double Fig(const Report& r, const char* stage, const char* name) {
   const auto v = r.Get(stage, name);
   EXPECT_TRUE(v.has_value()) << stage << " / " << name;
   return v.value_or(NAN);
+}
+
+void ExpectReconstructionFigures(const Report& rep) {
+  EXPECT_LT(Fig(rep, "detect", "centroid error RMS"), kMaxCentroidErrorPx);
+  const double err = Fig(rep, "reconstruct", "3D error RMS");
+  EXPECT_LT(err, kMax3dErrorMm);
+  EXPECT_LE(err, kMaxRatioToTrueCorrespondences * Fig(rep, "reconstruct", "3D error RMS, true correspondences"));
+  EXPECT_GE(Fig(rep, "reconstruct", "samples seen by 2+ cameras reconstructed"), kMinReconstructedPct);
+  EXPECT_GE(Fig(rep, "label", "labelled samples correct"), kMinLabelledCorrectPct);
+  EXPECT_EQ(Fig(rep, "label", "swapped samples"), 0);
+  EXPECT_LE(Fig(rep, "reconstruct", "longest ghost run"), kMaxGhostRunFrames);
 }
 
 TEST(Demo, ShortWalkMeetsTheFigures) {
@@ -37,10 +57,7 @@ TEST(Demo, ShortWalkMeetsTheFigures) {
   o.synth.performance.seconds = 2.0;
   const DemoResult r = RunDemo(o);
   const Report& rep = r.report;
-  EXPECT_LT(Fig(rep, "detect", "centroid error RMS"), kMaxCentroidErrorPx);
-  EXPECT_LT(Fig(rep, "reconstruct", "3D error RMS"), kMax3dErrorMm);
-  EXPECT_GE(Fig(rep, "reconstruct", "samples seen by 2+ cameras reconstructed"), kMinReconstructedPct);
-  EXPECT_GE(Fig(rep, "label", "labelled samples correct"), kMinLabelledCorrectPct);
+  ExpectReconstructionFigures(rep);
   EXPECT_LT(Fig(rep, "solve", "joint-angle error RMS"), kMaxJointAngleDeg);
   // The outputs read back.
   const MarkerTrajectories m = ReadC3d(r.markers_path);
@@ -50,6 +67,18 @@ TEST(Demo, ShortWalkMeetsTheFigures) {
   EXPECT_EQ(b.motion.num_frames, 240);
   EXPECT_TRUE(fs::exists(fs::path(r.session_dir) / "session.json"));
   EXPECT_TRUE(fs::exists(fs::path(r.session_dir) / "detections.csv"));
+}
+
+TEST(Demo, ReflectionsAndDropoutsMeetTheFigures) {
+  testing::TempDir dir("demo-refl");
+  DemoOptions o;
+  o.out_dir = dir.str();
+  o.synth.performance.seconds = 2.0;  // the static mask needs 2 s (StaticMaskOptions)
+  o.synth.render.reflections = 10;
+  o.dropout = 0.05;
+  const DemoResult r = RunDemo(o);
+  ExpectReconstructionFigures(r.report);
+  EXPECT_GE(Fig(r.report, "reconstruct", "static spots masked"), 8 * 10 * 0.8);  // most of 80
 }
 
 TEST(Demo, SameSeedSameResult) {
@@ -108,6 +137,36 @@ TEST(Cli, BadInputExitsOneAndNamesTheFile) {
   EXPECT_EQ(r2.status, 1);
   EXPECT_NE(r2.err.find("session.json: byte"), std::string::npos) << r2.err;
   EXPECT_FALSE(fs::exists(dir / "m.trc"));
+}
+
+// A session with a camera short of frames, a black and an all-white frame, and a rig
+// missing a camera: warnings and a result, or an error naming the file and camera.
+TEST(Cli, BadSessionsWarnOrFailClearly) {
+  testing::TempDir dir("cli-badsession");
+  const std::string s = dir / "take";
+  ASSERT_EQ(Cli("synth walk --out " + s + " --seconds 0.3").status, 0);
+  for (int f = 30; f < 36; ++f) ASSERT_TRUE(fs::remove(FramePath(s, "cam1", f, "png")));
+  Image black(1280, 1024, 8), white(1280, 1024, 8);
+  std::fill(white.data.begin(), white.data.end(), 255);
+  WriteImage(FramePath(s, "cam2", 5, "png"), black);
+  WriteImage(FramePath(s, "cam3", 6, "png"), white);
+  const CliRun d = Cli("detect " + s);
+  ASSERT_EQ(d.status, 0) << d.err;
+  EXPECT_NE(d.err.find("warning: frame 30 of cam1 is missing"), std::string::npos) << d.err;
+  EXPECT_NE(d.err.find("000006.png: only oversized blobs"), std::string::npos) << d.err;
+  const CliRun r = Cli("reconstruct " + s + " --out " + dir / "m.c3d");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const MarkerTrajectories m = ReadC3d(dir / "m.c3d");
+  EXPECT_EQ(m.num_frames, 36);
+  EXPECT_GE(m.num_markers(), 41);
+  // The rig without cam7: a clear error naming the rig file and the camera.
+  RigFile rf = ReadRigJson((fs::path(s) / "rig.json").string());
+  rf.rig.cameras.pop_back();
+  WriteRigJson(dir / "rig7.json", rf.rig);
+  const CliRun e = Cli("reconstruct " + s + " --rig " + dir / "rig7.json" + " --out " + dir / "m7.c3d");
+  EXPECT_EQ(e.status, 1);
+  EXPECT_NE(e.err.find("rig7.json: no camera 'cam7'"), std::string::npos) << e.err;
+  EXPECT_FALSE(fs::exists(dir / "m7.c3d"));
 }
 
 TEST(Cli, SynthDetectReconstructSolveEval) {
