@@ -136,9 +136,12 @@ SynthTruth ReadSynthTruth(const std::string& dir) {
   if (!fs::is_directory(td)) throw Error(dir + ": no truth/ folder (not a synthetic session)");
   SynthTruth t;
   t.rig = ReadRigJson((td / "rig.json").string()).rig;
-  BvhFile b = ReadBvh((td / "motion.bvh").string());
-  t.skeleton = b.skeleton;
-  t.motion = b.motion;
+  // A session rendered from recorded trajectories (data-synth/recorded.h) has no motion.
+  if (fs::exists(td / "motion.bvh")) {
+    BvhFile b = ReadBvh((td / "motion.bvh").string());
+    t.skeleton = b.skeleton;
+    t.motion = b.motion;
+  }
   t.markers = ReadTrc((td / "markers.trc").string());
   t.markerset = ReadMarkerSetJson((td / "markerset.json").string());
   const int F = t.markers.num_frames, C = t.rig.size(), K = t.markers.num_markers();

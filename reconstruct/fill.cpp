@@ -14,6 +14,7 @@ bool FillOptions::IsValid(std::string* e) const {
     return *e = "fill method must be auto, spline, rigid, pca or none", false;
   if (max_gap < 1) return *e = "max gap must be >= 1", false;
   if (!(donor_max_std > 0)) return *e = "donor std must be positive", false;
+  if (!(donor_fallback_std >= donor_max_std)) return *e = "donor fallback std must be >= donor std", false;
   if (!(pca_energy > 0 && pca_energy <= 1)) return *e = "pca energy must be in (0, 1]", false;
   if (pca_iterations < 1) return *e = "pca iterations must be >= 1", false;
   return true;
@@ -106,13 +107,18 @@ bool RigidFill(const MarkerTrajectories& src, MarkerTrajectories* dst, const Gap
   // Donors: present over the whole gap and at both ends, most rigid first.
   std::vector<std::pair<double, int>> cand;
   for (int d = 0; d < m->num_markers(); ++d) {
-    if (d == g.marker || dstd[g.marker][d] > o.donor_max_std) continue;
+    if (d == g.marker || dstd[g.marker][d] > o.donor_fallback_std) continue;
     bool ok = true;
     for (int f = a; f <= b && ok; ++f) ok = m->valid(f, d);
     if (ok) cand.push_back({dstd[g.marker][d], d});
   }
-  if (cand.size() < 3) return false;
+  // Three donors within donor_max_std; failing that (skin moves on a real body), the
+  // three most rigid ones within donor_fallback_std.
+  const long strict = std::count_if(cand.begin(), cand.end(),
+                                    [&](const auto& c) { return c.first <= o.donor_max_std; });
   std::sort(cand.begin(), cand.end());
+  cand.resize(strict >= 3 ? strict : std::min<size_t>(3, cand.size()));
+  if (cand.size() < 3) return false;
   std::vector<int> donors;
   for (const auto& c : cand) {
     donors.push_back(c.second);

@@ -20,6 +20,7 @@ struct FillOptions {
   int max_gap = 240;              // frames; longer gaps stay open
   int spline_max_gap = 10;        // frames: auto uses the spline up to this length
   double donor_max_std = 0.004;   // metres: donors keep their distance within this (std)
+  double donor_fallback_std = 0.02;  // metres: else the three most rigid within this
   double pca_energy = 0.995;      // fraction of variance kept by the low-rank model
   int pca_iterations = 60;
   bool fill_unlabelled = false;   // also fill "*N" trajectories

@@ -13,6 +13,8 @@ namespace mocap {
 bool LabelOptions::IsValid(std::string* e) const {
   if (!(tpose_gate > 0 && gate > 0)) return *e = "label gates must be positive", false;
   if (!(search_seconds > 0)) return *e = "T-pose search must be positive", false;
+  if (!(min_fit_fraction >= 0 && min_fit_fraction <= 1)) return *e = "fit fraction must be in [0, 1]", false;
+  if (!(max_fit_rms > 0)) return *e = "fit RMS limit must be positive", false;
   return true;
 }
 
@@ -36,15 +38,16 @@ void FitRigid(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Ve
 
 namespace {
 
-// Template: marker positions in the rest pose, root at the origin.
+// Template: marker positions in the rest pose, root at the origin; NaN for a marker
+// whose segment the skeleton lacks (it cannot be fitted).
 std::vector<Eigen::Vector3d> RestTemplate(const Skeleton& s, const MarkerSet& ms) {
   std::vector<double> zero(s.num_channels(), 0.0);
   std::vector<Eigen::Isometry3d> T;
   s.ForwardKinematics(zero.data(), &T);
   std::vector<Eigen::Vector3d> out;
   for (const MarkerDef& d : ms.markers) {
-    const int j = s.Find(d.segment);
-    out.push_back(j >= 0 ? T[j] * d.offset_in_segment : Eigen::Vector3d::Zero());
+    const int j = d.segment.empty() ? -1 : s.Find(d.segment);
+    out.push_back(j >= 0 ? T[j] * d.offset_in_segment : MissingPoint());
   }
   return out;
 }
@@ -103,6 +106,161 @@ Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eige
   return best;
 }
 
+// Rotations tried about a joint: bone directions spread evenly over the sphere
+// (a Fibonacci lattice), each with twists about it, so that the set covers every
+// orientation to within about 25 degrees; the identity first.
+const std::vector<Eigen::Matrix3d>& SearchRotations() {
+  static const std::vector<Eigen::Matrix3d> rots = [] {
+    constexpr int kDirections = 120, kTwists = 8;
+    std::vector<Eigen::Matrix3d> r{Eigen::Matrix3d::Identity()};
+    const double golden = kPi * (3 - std::sqrt(5.0));
+    for (int i = 0; i < kDirections; ++i) {
+      const double z = 1 - 2 * (i + 0.5) / kDirections, rr = std::sqrt(1 - z * z);
+      const Eigen::Vector3d d(rr * std::cos(golden * i), rr * std::sin(golden * i), z);
+      const Eigen::Matrix3d align =
+          Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), d).toRotationMatrix();
+      for (int k = 0; k < kTwists; ++k) r.push_back(align * AxisRotation(2, 2 * kPi * k / kTwists));
+    }
+    return r;
+  }();
+  return rots;
+}
+
+// Squared distance from q to the nearest point not yet claimed, capped.
+double CappedNearest2(const std::vector<Eigen::Vector3d>& pts, const std::vector<char>& claimed,
+                      const Eigen::Vector3d& q, double cap, int* which = nullptr) {
+  double best = cap * cap;
+  if (which) *which = -1;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    if (claimed[i]) continue;
+    const double d = (pts[i] - q).squaredNorm();
+    if (d < best) {
+      best = d;
+      if (which) *which = static_cast<int>(i);
+    }
+  }
+  return best;
+}
+
+// Articulated fit of the marker set to a frame in any pose. Starting from the rigid
+// fit of the whole template (which places the trunk of a standing performer), each
+// segment in turn, parents first, is turned about its joint to the best of a set of
+// orientations (scored with the markers of the segment and everything below it, the
+// limb held straight), then refined by ICP on its own markers with its joint as one
+// more correspondence (so that a subject's longer or shorter bones do not pile up
+// error down the limb). Points that fitted segments match are claimed, so a hand
+// hanging beside the thigh does not take the thigh's markers. Returns the posed
+// template (NaN for markers without a segment).
+std::vector<Eigen::Vector3d> FitArticulated(const Skeleton& skel, const MarkerSet& ms, const Fit& rigid,
+                                            const std::vector<Eigen::Vector3d>& pts) {
+  constexpr double kSearchCap = 0.08;  // metres: a marker farther than this scores as missed
+  constexpr double kClaim = 0.03;      // metres: a fitted marker claims a point this close
+  const int J = skel.num_joints(), L = static_cast<int>(ms.markers.size());
+  std::vector<double> zero(skel.num_channels(), 0.0);
+  std::vector<Eigen::Isometry3d> W;
+  skel.ForwardKinematics(zero.data(), &W);
+  Eigen::Isometry3d G = Eigen::Isometry3d::Identity();
+  G.linear() = rigid.R;
+  G.translation() = rigid.t;
+  for (auto& w : W) w = G * w;
+  std::vector<int> joint_of(L, -1);
+  std::vector<std::vector<int>> own(J), below(J);
+  for (int l = 0; l < L; ++l) {
+    const std::string& seg = ms.markers[l].segment;
+    joint_of[l] = seg.empty() ? -1 : skel.Find(seg);
+    if (joint_of[l] < 0) continue;
+    own[joint_of[l]].push_back(l);
+    for (int a = joint_of[l]; a >= 0; a = skel.joints[a].parent) below[a].push_back(l);
+  }
+  auto posed = [&](int l) -> Eigen::Vector3d { return W[joint_of[l]] * ms.markers[l].offset_in_segment; };
+  std::vector<char> claimed(pts.size(), 0);
+  auto claim = [&](int j) {
+    for (int l : own[j]) {
+      int n;
+      CappedNearest2(pts, claimed, posed(l), kClaim, &n);
+      if (n >= 0) claimed[n] = 1;
+    }
+  };
+  for (int j = 0; j < J; ++j) {
+    if (below[j].empty()) continue;
+    const bool root = skel.joints[j].parent < 0;
+    // The joint and everything below it turn together about the joint.
+    std::vector<char> in_sub(J, 0);
+    std::vector<int> sub;
+    for (int k = j; k < J; ++k)
+      if (k == j || (skel.joints[k].parent >= 0 && in_sub[skel.joints[k].parent])) {
+        in_sub[k] = 1;
+        sub.push_back(k);
+      }
+    const Eigen::Vector3d pivot = W[j].translation();
+    auto move = [&](const Eigen::Isometry3d& A) {
+      for (int k : sub) W[k] = A * W[k];
+    };
+    // The segment's own markers score fully; those further down the limb (held
+    // straight, so often misplaced) only guide the choice.
+    constexpr double kBelowWeight = 0.3;
+    std::vector<Eigen::Vector3d> rel;
+    std::vector<double> weight;
+    for (int l : below[j]) {
+      rel.push_back(posed(l) - pivot);
+      weight.push_back(joint_of[l] == j ? 1.0 : kBelowWeight);
+    }
+    double best = std::numeric_limits<double>::infinity();
+    Eigen::Matrix3d bestQ = Eigen::Matrix3d::Identity();
+    // The root keeps the rigid fit's orientation (refined below on its own markers).
+    for (const Eigen::Matrix3d& Q : root ? std::vector<Eigen::Matrix3d>{} : SearchRotations()) {
+      double c = 0;
+      for (size_t i = 0; i < rel.size() && c < best; ++i)
+        c += weight[i] * CappedNearest2(pts, claimed, pivot + Q * rel[i], kSearchCap);
+      if (c < best) {
+        best = c;
+        bestQ = Q;
+      }
+    }
+    Eigen::Isometry3d A = Eigen::Isometry3d::Identity();
+    A.linear() = bestQ;
+    A.translation() = pivot - bestQ * pivot;
+    move(A);
+    // ICP on the segment's own markers, the joint kept as a correspondence (the root
+    // has no joint above it: its own markers alone, at least three).
+    for (int it = 0; it < 10 && !own[j].empty(); ++it) {
+      const double gate = std::max(kClaim, kSearchCap * std::pow(0.8, it));
+      std::vector<Eigen::Vector3d> a{W[j].translation()}, b{pivot};
+      if (root) a.clear(), b.clear();
+      for (int l : own[j]) {
+        int n;
+        CappedNearest2(pts, claimed, posed(l), gate, &n);
+        if (n < 0) continue;
+        a.push_back(posed(l));
+        b.push_back(pts[n]);
+      }
+      if (a.size() < (root ? 3u : 2u)) break;
+      Eigen::Matrix3d R;
+      Eigen::Vector3d t;
+      FitRigid(a, b, &R, &t);
+      Eigen::Isometry3d B = Eigen::Isometry3d::Identity();
+      B.linear() = R;
+      B.translation() = t;
+      move(B);
+    }
+    claim(j);
+  }
+  std::vector<Eigen::Vector3d> out(L, MissingPoint());
+  for (int l = 0; l < L; ++l)
+    if (joint_of[l] >= 0) out[l] = posed(l);
+  return out;
+}
+
+// Cost of a posed template on a frame: squared distance of each marker to its nearest
+// point, capped at 0.1 m (as FitTemplate scores).
+double PosedCost(const std::vector<Eigen::Vector3d>& posed, const std::vector<Eigen::Vector3d>& pts) {
+  const std::vector<char> none(pts.size(), 0);
+  double c = 0;
+  for (const auto& q : posed)
+    if (!std::isnan(q.x())) c += CappedNearest2(pts, none, q, 0.1);
+  return c;
+}
+
 // Greedy one-to-one assignment of the closest (a, b) pairs under a gate.
 std::vector<int> Assign(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& b,
                         double gate) {
@@ -159,29 +317,52 @@ MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, do
     }
   }
   const std::vector<Eigen::Vector3d> tmpl = RestTemplate(skel, ms);
+  std::vector<Eigen::Vector3d> fit_tmpl;  // the markers the skeleton carries
+  for (const auto& q : tmpl)
+    if (!std::isnan(q.x())) fit_tmpl.push_back(q);
   std::vector<Eigen::Vector3d> ref(nl);  // each label's position at the T-pose frame
   std::vector<int> label_busy_until(nl, -1);  // frame up to which a track holds the label
-  if (best_f >= 0 && best_n >= 4) {
+  if (best_f >= 0 && best_n >= 4 && fit_tmpl.size() >= 4) {
     const auto pts = points_at(best_f, &ids);
-    const Fit fit = FitTemplate(tmpl, pts);
+    const Fit fit = FitTemplate(fit_tmpl, pts);
     std::vector<Eigen::Vector3d> posed(nl);
-    for (int l = 0; l < nl; ++l) posed[l] = fit.R * tmpl[l] + fit.t;
+    for (int l = 0; l < nl; ++l) posed[l] = fit.R * tmpl[l] + fit.t;  // NaN stays NaN
+    // A take need not start in a T-pose: the articulated fit poses the limbs; it is
+    // kept when it fits better than the rigid template. It starts from the rigid fit of
+    // the markers within kCoreRadius of the root's vertical axis in the rest pose
+    // (trunk, head and legs of a standing performer, not the outstretched arms).
+    constexpr double kCoreRadius = 0.3;  // metres
+    std::vector<Eigen::Vector3d> core;
+    for (const auto& q : fit_tmpl)
+      if (q.head<2>().norm() < kCoreRadius) core.push_back(q);
+    const Fit core_fit = core.size() >= 4 ? FitTemplate(core, pts) : fit;
+    const std::vector<Eigen::Vector3d> art = FitArticulated(skel, ms, core_fit, pts);
+    s.articulated = PosedCost(art, pts) < PosedCost(posed, pts);
+    if (s.articulated) posed = art;
     const std::vector<int> m = Assign(posed, pts, o.tpose_gate);
     double sq = 0;
     int n = 0;
     for (int l = 0; l < nl; ++l) {
+      if (m[l] < 0) continue;
+      sq += (pts[m[l]] - posed[l]).squaredNorm();
+      ++n;
+    }
+    s.tpose_frame = best_f;
+    s.tpose_fit_rms = n ? std::sqrt(sq / n) : 0;
+    s.fit_fraction = double(n) / fit_tmpl.size();
+    // Too few markers found, or found too loosely: not this marker set (or no body in
+    // view). Nothing is labelled rather than labels forced onto the points.
+    s.fit_accepted = s.fit_fraction >= o.min_fit_fraction && s.tpose_fit_rms <= o.max_fit_rms;
+    for (int l = 0; l < nl && s.fit_accepted; ++l) {
       ref[l] = posed[l];
       if (m[l] < 0) continue;
       Track& T = tracks[ids[m[l]]];
       T.label = l;
       label_busy_until[l] = T.end();
       ref[l] = pts[m[l]];
-      sq += (pts[m[l]] - posed[l]).squaredNorm();
-      ++n;
       ++s.labelled_tracks;
     }
-    s.tpose_frame = best_f;
-    s.tpose_fit_rms = n ? std::sqrt(sq / n) : 0;
+    if (!s.fit_accepted) s.tpose_frame = -1;
   }
   // Markers on the same segment move rigidly with each other.
   std::vector<std::vector<int>> same_segment(nl);

@@ -1,7 +1,8 @@
-// Labelling trajectories against a marker set. The take starts with the performer in
-// a T-pose (as commercial systems ask): the marker set's template, posed by the
-// skeleton's rest pose, is fitted to that frame (heading search + rigid ICP) and each
-// trajectory takes the nearest template label. A trajectory that starts later takes
+// Labelling trajectories against a marker set. Early in the take, the frame with the
+// most points is fitted by the marker set's template: posed by the skeleton's rest pose
+// (heading search + rigid ICP; a T-pose fits as it is), then segment by segment about
+// the joints (so any standing pose fits), and each trajectory takes the nearest
+// template label. A fit that finds too few markers labels nothing. A trajectory that starts later takes
 // the label of a missing marker whose position, predicted from the labelled markers
 // of its segment (or its nearest labelled neighbour), lies within a gate.
 #pragma once
@@ -20,12 +21,19 @@ struct LabelOptions {
   double gate = 0.03;          // metres: prediction-to-point distance accepted later
   double search_seconds = 1.0; // the T-pose frame is sought in this much of the take's start
   int min_unlabelled_samples = 10;  // shorter unlabelled trajectories are dropped as noise
+  // The start-up fit must find this share of the template's markers within tpose_gate,
+  // at this RMS or better, or nothing is labelled (another marker set, no body in view).
+  double min_fit_fraction = 0.9;
+  double max_fit_rms = 0.03;   // metres
   bool IsValid(std::string* error) const;
 };
 
 struct LabelSummary {
-  int tpose_frame = -1;         // frame the template was fitted at, -1 if none
+  int tpose_frame = -1;         // frame the template was fitted at, -1 if none (or rejected)
   double tpose_fit_rms = 0;     // metres
+  double fit_fraction = 0;      // share of the template's markers the fit found
+  bool articulated = false;     // the articulated fit (limbs posed) beat the rigid template
+  bool fit_accepted = false;    // the fit passed min_fit_fraction and max_fit_rms
   int labelled_tracks = 0;
   int relabelled_tracks = 0;    // labelled after the T-pose by prediction
   int unlabelled_tracks = 0;    // kept as "*N"

@@ -1,8 +1,11 @@
-// `mocap synth walk` and `mocap synth rom`: synthetic marker performances.
+// `mocap synth walk` and `mocap synth rom`: synthetic marker performances;
+// `mocap synth c3d`: a recorded take rendered through a synthetic rig.
 #include <iostream>
 
 #include "apps/cli/command.h"
 #include "apps/cli/options.h"
+#include "apps/pipeline/demo.h"
+#include "data-synth/recorded.h"
 #include "data-synth/session_synth.h"
 
 namespace mocap::cli {
@@ -57,6 +60,56 @@ Registrar walk("synth", "walk", "a walk along a circle, starting from a T-pose",
                [](CLI::App* app) { return SetupPerformance(app, "walk"); });
 Registrar rom("synth", "rom", "a range-of-motion trial: T-pose, then each joint through its range",
               [](CLI::App* app) { return SetupPerformance(app, "rom"); });
+
+struct RecordedArgs {
+  synth::RecordedSessionOptions o;
+  std::string in, out, rig = "studio-8";
+  bool no_frames = false, no_centre = false;
+  uint64_t seed = 1;
+};
+
+Runner SetupRecorded(CLI::App* app) {
+  auto a = std::make_shared<RecordedArgs>();
+  app->add_option("markers", a->in, "recorded marker trajectories (.c3d, .trc or .csv)")->required();
+  app->add_option("--out", a->out, "session folder to write")->required();
+  app->add_option("--rig", a->rig, "studio-8, studio-N or ring:N[:WxH][:fisheye]")->capture_default_str();
+  app->add_option("--start", a->o.placement.start_seconds, "excerpt start, seconds")->capture_default_str();
+  app->add_option("--seconds", a->o.placement.seconds, "excerpt length (0: to the end)")->capture_default_str();
+  app->add_option("--up", a->o.placement.up, "the recording's up axis: z or y")->capture_default_str();
+  app->add_flag("--no-centre", a->no_centre, "keep the recording's floor position (default: centred)");
+  app->add_option("--seed", a->seed, "random seed of the sensor noise")->capture_default_str();
+  app->add_option("--marker-diameter", a->o.render.marker_diameter, "metres")->capture_default_str();
+  app->add_option("--noise", a->o.render.noise_sigma, "sensor noise, grey levels")->capture_default_str();
+  app->add_option("--reflections", a->o.render.reflections, "static reflections per camera")
+      ->capture_default_str();
+  app->add_option("--flicker", a->o.render.flicker, "relative marker flicker")->capture_default_str();
+  app->add_option("--format", a->o.frame_ext, "frame files: png or pgm")->capture_default_str();
+  app->add_flag("--no-frames", a->no_frames, "write the truth and rig only, no frames");
+  app->add_option("--threads", a->o.threads, "worker threads (0: one per core)")->capture_default_str();
+  return [a] {
+    synth::RecordedSessionOptions o = a->o;
+    o.rig = synth::ParseRigSpec(a->rig);
+    o.render.seed = a->seed;
+    o.placement.centre = !a->no_centre;
+    o.write_frames = !a->no_frames;
+    Validate(o, "synth c3d");
+    RequireFile(a->in, "marker file");
+    const MarkerTrajectories placed = synth::PlaceInStudio(ReadMarkers(a->in), o.placement, a->in);
+    const synth::SynthTruth t = synth::MakeRecordedTruth(placed, o);
+    Progress p("rendering " + std::to_string(placed.num_frames) + " frames x " +
+                   std::to_string(t.rig.size()) + " cameras",
+               long(placed.num_frames) * t.rig.size());
+    synth::WriteRecordedSession(a->out, o, t, a->in, [&](long d, long) { p.Update(d); });
+    p.Done();
+    std::cout << "wrote " << a->out << ": " << placed.num_frames << " frames, " << t.rig.size()
+              << " cameras, " << placed.num_markers() << " markers (marker set " << t.markerset.name
+              << ", no body occlusion)\n";
+    return 0;
+  };
+}
+
+Registrar c3d("synth", "c3d", "a recorded take (C3D or TRC) rendered through a synthetic rig",
+              SetupRecorded);
 
 }  // namespace
 }  // namespace mocap::cli
