@@ -6,6 +6,7 @@ target_include_directories(mocap_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(mocap_pipeline PUBLIC mocap_retarget mocap_reconstruct mocap_calibrate
                       mocap_capture mocap_synth mocap_formats mocap_core)
 target_compile_options(mocap_pipeline PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-restrict)
+include(${CMAKE_CURRENT_SOURCE_DIR}/pipeline/CMakeLists.txt)  # liblo for the live pipeline
 
 file(GLOB _cli_src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(mocap ${_cli_src})

@@ -170,9 +170,9 @@ class AravisSource : public CameraSource {
       size_t size = 0;
       const auto* data = static_cast<const uint8_t*>(arv_buffer_get_image_data(b, &size));
       try {
-        f->image = ConvertGenicamBuffer(data, size, arv_buffer_get_image_width(b),
-                                        arv_buffer_get_image_height(b),
-                                        arv_buffer_get_image_pixel_format(b));
+        ConvertGenicamBuffer(data, size, arv_buffer_get_image_width(b),
+                             arv_buffer_get_image_height(b), arv_buffer_get_image_pixel_format(b),
+                             &f->image);  // into the recorder's recycled buffer
         f->frame_id = Unwrap(arv_buffer_get_frame_id(b));
         f->device_time_ns = arv_buffer_get_timestamp(b);
         f->host_time_ns = arv_buffer_get_system_timestamp(b);
@@ -251,27 +251,36 @@ class AravisSource : public CameraSource {
 
 }  // namespace
 
-Image ConvertGenicamBuffer(const uint8_t* data, size_t size, int width, int height,
-                           uint32_t pfnc) {
+void ConvertGenicamBuffer(const uint8_t* data, size_t size, int width, int height, uint32_t pfnc,
+                          Image* out) {
   if (!data || width <= 0 || height <= 0) throw Error("empty image buffer");
   const size_t px = size_t(width) * height;
+  int bits = 0;
   if (pfnc == ARV_PIXEL_FORMAT_MONO_8) {
     if (size < px) throw Error("Mono8 buffer shorter than its image");
-    Image img(width, height, 8);
-    std::memcpy(img.data.data(), data, px);
-    return img;
-  }
-  if (pfnc == ARV_PIXEL_FORMAT_MONO_10 || pfnc == ARV_PIXEL_FORMAT_MONO_12 ||
-      pfnc == ARV_PIXEL_FORMAT_MONO_14 || pfnc == ARV_PIXEL_FORMAT_MONO_16) {
+    bits = 8;
+  } else if (pfnc == ARV_PIXEL_FORMAT_MONO_10 || pfnc == ARV_PIXEL_FORMAT_MONO_12 ||
+             pfnc == ARV_PIXEL_FORMAT_MONO_14 || pfnc == ARV_PIXEL_FORMAT_MONO_16) {
     if (size < 2 * px) throw Error("16-bit buffer shorter than its image");
-    Image img(width, height, 16);
-    std::memcpy(img.data.data(), data, 2 * px);  // little-endian on the wire and here
-    return img;
+    bits = 16;  // little-endian on the wire and here
+  } else {
+    char hex[16];
+    std::snprintf(hex, sizeof(hex), "0x%08x", pfnc);
+    throw Error(std::string("pixel format ") + hex +
+                " is not recorded (use Mono8 or Mono16: --pixel-format)");
   }
-  char hex[16];
-  std::snprintf(hex, sizeof(hex), "0x%08x", pfnc);
-  throw Error(std::string("pixel format ") + hex +
-              " is not recorded (use Mono8 or Mono16: --pixel-format)");
+  out->width = width;
+  out->height = height;
+  out->bits = bits;
+  out->data.resize(px * size_t(bits / 8));  // keeps the buffer when the size is unchanged
+  std::memcpy(out->data.data(), data, out->data.size());
+}
+
+Image ConvertGenicamBuffer(const uint8_t* data, size_t size, int width, int height,
+                           uint32_t pfnc) {
+  Image img;
+  ConvertGenicamBuffer(data, size, width, height, pfnc, &img);
+  return img;
 }
 
 std::vector<CameraInfo> ListAravisCameras(std::vector<std::string>* notes) {

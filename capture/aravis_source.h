@@ -20,5 +20,8 @@ std::unique_ptr<CameraSource> OpenAravisCamera(const std::string& device_id);
 // little-endian) to an Image; throws Error for formats the suite does not record.
 Image ConvertGenicamBuffer(const uint8_t* data, size_t size, int width, int height,
                            uint32_t pfnc_format);
+// The same into `out`, reusing its buffer when it is large enough.
+void ConvertGenicamBuffer(const uint8_t* data, size_t size, int width, int height,
+                          uint32_t pfnc_format, Image* out);
 
 }  // namespace mocap::capture

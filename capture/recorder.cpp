@@ -7,6 +7,7 @@
 #include <cmath>
 #include <ctime>
 #include <filesystem>
+#include <mutex>
 #include <thread>
 
 #include "capture/bounded_queue.h"
@@ -38,11 +39,39 @@ const char* TriggerName(TriggerMode m) {
                                                                                : "hardware";
 }
 
+// Frames are shared between the disk and live queues (no copy) and their buffers go
+// back to their camera's pool when the last holder lets go, so that a recording in
+// steady state allocates (and page-faults in) no new frame memory.
+class FramePool {
+ public:
+  std::shared_ptr<Frame> Get() {
+    std::unique_ptr<Frame> f;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (!free_.empty()) {
+        f = std::move(free_.back());
+        free_.pop_back();
+      }
+    }
+    if (!f) f = std::make_unique<Frame>();
+    return std::shared_ptr<Frame>(f.release(), [this](Frame* p) { Put(p); });
+  }
+
+ private:
+  // Holds at most what was in flight at once, which the queues bound.
+  void Put(Frame* p) {
+    std::lock_guard<std::mutex> lock(mu_);
+    free_.emplace_back(p);
+  }
+  std::mutex mu_;
+  std::vector<std::unique_ptr<Frame>> free_;
+};
+
 struct Item {
   int cam = 0;
   int64_t frame = 0;
   uint16_t flags = 0;
-  Frame f;
+  std::shared_ptr<const Frame> f;
 };
 
 // Per-camera state shared between the main, capture and disk threads.
@@ -71,6 +100,8 @@ bool RecordOptions::IsValid(std::string* error) const {
   if (!pixel_format.empty() && pixel_format != "Mono8" && pixel_format != "Mono16")
     return fail("pixel format must be Mono8 or Mono16");
   if (queue_frames < 1) return fail("queue must hold at least one frame");
+  if (live_threads < 1 || live_threads > 64) return fail("live threads must be 1..64");
+  if (!store_frames && !live) return fail("recording without frames needs a live consumer");
   return true;
 }
 
@@ -206,11 +237,12 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
                              {"trigger", TriggerName(opt.trigger)},
                              {"sync_tolerance_ms", tol * 1e3},
                              {"frames_requested", total},
-                             {"store", "store"},
+                             {"store", opt.store_frames ? "store" : "none"},
                              {"cameras", cams}};
   }
   WriteSessionInfo(dir, info);
-  FrameStoreWriter writer(dir, names, opt.store);
+  std::unique_ptr<FrameStoreWriter> writer;
+  if (opt.store_frames) writer = std::make_unique<FrameStoreWriter>(dir, names, opt.store);
 
   // Start every camera; one that cannot start fails the recording before it begins.
   for (int c = 0; c < n; ++c) {
@@ -218,7 +250,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
       cameras[size_t(c)]->Start();
     } catch (const Error& e) {
       for (int k = 0; k < c; ++k) cameras[size_t(k)]->Stop();
-      writer.Close();
+      if (writer) writer->Close();
       info.extra["capture"]["state"] = "failed";
       info.extra["capture"]["message"] = e.what();
       WriteSessionInfo(dir, info);
@@ -227,6 +259,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
   }
 
   FrameMatcher matcher(n, opt.fps, tol);
+  std::vector<FramePool> pools(static_cast<size_t>(n));  // before the queues: outlives their frames
   BoundedQueue<Item> queue(opt.queue_frames * size_t(n), opt.queue_bytes);
   BoundedQueue<Item> live_queue(opt.live_queue_frames, size_t(1) << 40);
   std::atomic<bool> armed{false}, go{false}, stop_all{false};
@@ -253,7 +286,8 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     bool have_id = false;
     int64_t last_id = 0, last_written_frame = -1;
     const auto stall = std::chrono::duration<double>(opt.stall_timeout_s);
-    Frame f;
+    FramePool& pool = pools[size_t(c)];
+    std::shared_ptr<Frame> fp = pool.Get();  // the buffer the next Grab fills
     std::string err;
     // Warm-up: take frames, keeping only the latest, until every camera has delivered a
     // few (cameras' first frames after starting are often irregular), then hand the
@@ -261,10 +295,10 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     bool pending = false;
     int warm_frames = 0;
     while (!armed && !external_stop()) {
-      const GrabStatus g = cam.Grab(&f, 100, &err);
+      const GrabStatus g = cam.Grab(fp.get(), 100, &err);
       if (g == GrabStatus::kFrame) {
         pending = true;
-        s.latest_time_ns = f.host_time_ns;
+        s.latest_time_ns = fp->host_time_ns;
         if (++warm_frames >= kWarmupFrames) s.got_first = true;
       } else if (g == GrabStatus::kEnd) {
         r.status = "ended";
@@ -279,7 +313,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     const bool started = pending;
     while (started && !external_stop() && !s.excluded) {
       if (!pending) {
-        const GrabStatus g = cam.Grab(&f, 100, &err);
+        const GrabStatus g = cam.Grab(fp.get(), 100, &err);
         const auto now = Clock::now();
         if (g == GrabStatus::kTimeout) {
           if (now - last_seen > stall) {
@@ -308,7 +342,8 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
       }
       pending = false;
       last_seen = Clock::now();
-      const FrameMatcher::Match m = matcher.Assign(c, f.host_time_ns);
+      const Frame& f = *fp;
+      const FrameMatcher::Match m = matcher.Assign(c, f.host_time_ns, f.device_time_ns);
       if (m.frame < 0) continue;  // from before the first frame of the recording
       if (m.frame >= total) break;
       if (have_id && f.frame_id > last_id + 1 && f.frame_id - last_id < 1000000)
@@ -324,13 +359,14 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
         r.height = f.image.height;
         r.bits = f.image.bits;
       }
-      Item it{c, m.frame, 0, std::move(f)};  // the next Grab refills f
+      const size_t bytes = f.image.data.size();
+      Item it{c, m.frame, 0, fp};
+      fp = pool.Get();  // the next Grab fills another buffer; this one is shared
       if (opt.live) {
-        Item copy = it;
-        if (!live_queue.TryPush(std::move(copy), copy.f.image.data.size())) ++r.live_dropped;
+        Item shared = it;
+        if (!live_queue.TryPush(std::move(shared), bytes)) ++r.live_dropped;
       }
-      const size_t bytes = it.f.image.data.size();
-      if (!queue.TryPush(std::move(it), bytes)) ++r.dropped_queue;
+      if (opt.store_frames && !queue.TryPush(std::move(it), bytes)) ++r.dropped_queue;
       last_written_frame = m.frame;
       if (m.frame == total - 1) break;
     }
@@ -343,8 +379,19 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
   // Disk thread.
   bool disk_full = false, write_error = false;
   std::string write_message;
+  std::mutex book_mu;  // the live threads' bookkeeping when they are the recording
+  int64_t written = 0;
+  // Bookkeeping of a recorded frame (disk thread, or live threads without a store).
+  auto book = [&](CamState& s, const Item& it) {
+    ++s.written;
+    if (int64_t(s.times.size()) <= it.frame) s.times.resize(size_t(it.frame) + 1, 0);
+    s.times[size_t(it.frame)] = it.f->host_time_ns;
+    s.max_written = std::max(s.max_written, it.frame);
+    ++written;
+    if (opt.progress) opt.progress(written, total * n);
+  };
   std::thread disk([&] {
-    int64_t written = 0;
+    if (!writer) return;
     while (true) {
       auto it = queue.Pop(std::chrono::milliseconds(100));
       if (!it) {
@@ -359,18 +406,13 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
       FrameMeta meta;
       meta.camera = it->cam;
       meta.frame = int(it->frame);
-      meta.frame_id = it->f.frame_id;
-      meta.device_time_ns = it->f.device_time_ns;
-      meta.host_time_ns = it->f.host_time_ns;
+      meta.frame_id = it->f->frame_id;
+      meta.device_time_ns = it->f->device_time_ns;
+      meta.host_time_ns = it->f->host_time_ns;
       meta.flags = it->flags;
       try {
-        writer.Append(meta, it->f.image);
-        ++s.written;
-        if (int64_t(s.times.size()) <= it->frame) s.times.resize(size_t(it->frame) + 1, 0);
-        s.times[size_t(it->frame)] = it->f.host_time_ns;
-        s.max_written = std::max(s.max_written, it->frame);
-        ++written;
-        if (opt.progress) opt.progress(written, total * n);
+        writer->Append(meta, it->f->image);
+        book(s, *it);
       } catch (const DiskFullError& e) {
         disk_full = true;
         write_message = e.what();
@@ -385,21 +427,34 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     }
   });
 
-  std::thread live;
+  std::vector<std::thread> live;
   std::string live_message;
-  if (opt.live) {
-    live = std::thread([&] {
+  std::atomic<bool> live_failed{false};
+  for (int k = 0; opt.live && k < opt.live_threads; ++k) {
+    live.emplace_back([&] {
       while (true) {
         auto it = live_queue.Pop(std::chrono::milliseconds(100));
         if (!it) {
           if (live_queue.closed_and_empty()) break;
           continue;
         }
-        if (!live_message.empty()) continue;
+        if (live_failed) continue;
         try {
-          opt.live(it->cam, it->frame, it->f);
+          opt.live(it->cam, it->frame, *it->f);
+          if (!opt.store_frames) {
+            std::lock_guard<std::mutex> lock(book_mu);
+            book(*st[size_t(it->cam)], *it);
+          }
         } catch (const std::exception& e) {
-          live_message = e.what();  // the recording goes on without the live path
+          std::lock_guard<std::mutex> lock(book_mu);
+          if (!live_failed.exchange(true)) live_message = e.what();
+          // With a store the recording goes on without the live path; without one the
+          // live path is the recording, and it ends.
+          if (!opt.store_frames) {
+            write_error = true;
+            write_message = "live: " + live_message;
+            stop_all = true;
+          }
         }
       }
     });
@@ -448,18 +503,18 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
   queue.Close();
   live_queue.Close();
   disk.join();
-  if (live.joinable()) live.join();
+  for (auto& t : live) t.join();
   const double elapsed = std::chrono::duration<double>(Clock::now() - t_armed).count();
   std::string close_error;
   try {
-    writer.Close();
+    if (writer) writer->Close();
   } catch (const Error& e) {
     close_error = e.what();
   }
 
   RecordSummary sum;
   sum.seconds = elapsed;
-  sum.bytes = writer.bytes();
+  sum.bytes = writer ? writer->bytes() : 0;
   sum.queue_peak = queue.peak();
   sum.disk_full = disk_full;
   if (delivering == 0) {
@@ -497,7 +552,8 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     r.missing = sum.frame_count - r.written;
     sum.cameras.push_back(r);
   }
-  if (!live_message.empty()) sum.message += (sum.message.empty() ? "live: " : "; live: ") + live_message;
+  if (!live_message.empty() && opt.store_frames)
+    sum.message += (sum.message.empty() ? "live: " : "; live: ") + live_message;
 
   info.frame_count = sum.frame_count;
   json cap = sum.ToJson();
@@ -505,7 +561,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
   cap["trigger"] = TriggerName(opt.trigger);
   cap["sync_tolerance_ms"] = tol * 1e3;
   cap["frames_requested"] = total;
-  cap["store"] = "store";
+  cap["store"] = opt.store_frames ? "store" : "none";
   info.extra["capture"] = cap;
   WriteSessionInfo(dir, info);
   return sum;

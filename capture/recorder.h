@@ -35,10 +35,16 @@ struct RecordOptions {
   std::vector<int> region;         // {} or {x, y, width, height}
   std::vector<std::string> names;  // session camera names; default cam0, cam1, ...
   StoreWriterOptions store;
-  // Live consumer, called on its own thread with frames in arrival order; its queue
-  // holds `live_queue_frames` and drops (counted) beyond.
+  // Live consumer, called on `live_threads` threads with frames in arrival order (with
+  // more than one thread, calls overlap and may finish out of order); its queue holds
+  // `live_queue_frames` and drops (counted as live_dropped) beyond.
   std::function<void(int camera, int64_t frame, const Frame&)> live;
   size_t live_queue_frames = 16;
+  int live_threads = 1;
+  // false: no frame store; the live consumer is the recording (it keeps what it needs,
+  // e.g. centroids), so frames_written counts the frames it was given and a frame its
+  // queue refused is missing (live_dropped). Needs `live`.
+  bool store_frames = true;
   std::atomic<bool>* stop = nullptr;  // set to end the recording early (Ctrl-C)
   std::function<void(int64_t written, int64_t total)> progress;  // on the disk thread
   nlohmann::json extra = nlohmann::json::object();  // added to session.json as is

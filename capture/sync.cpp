@@ -15,7 +15,7 @@ void FrameMatcher::SetStart(uint64_t t0) {
   t0_ = t0;
 }
 
-FrameMatcher::Match FrameMatcher::Assign(int camera, uint64_t t) {
+FrameMatcher::Match FrameMatcher::Assign(int camera, uint64_t t, uint64_t device_t) {
   std::lock_guard<std::mutex> lock(mu_);
   if (!have_t0_) {
     have_t0_ = true;
@@ -29,6 +29,15 @@ FrameMatcher::Match FrameMatcher::Assign(int camera, uint64_t t) {
   } else {
     const double since_last = (double(t) - double(c.last_t)) * 1e-9;
     m.frame = c.last_frame + std::llround(since_last / period_);
+    if (device_t > 0 && c.last_device > 0 && device_t > c.last_device) {
+      // The camera's clock says how many periods passed; a step under half a period is
+      // not a frame of this rate (a clock in other units), so the host's placement stays.
+      const double step = (double(device_t) - double(c.last_device)) * 1e-9 / period_;
+      const int64_t by_device = c.last_frame + std::llround(step);
+      const double host_index = since_t0 / period_;
+      if (step >= 0.5 && std::fabs(double(by_device) - host_index) <= kMaxHostLagS / period_ + 0.5)
+        m.frame = by_device;
+    }
     if (m.frame <= c.last_frame) {
       m.frame = c.last_frame;
       m.duplicate = true;
@@ -39,6 +48,7 @@ FrameMatcher::Match FrameMatcher::Assign(int camera, uint64_t t) {
   if (!m.duplicate && m.frame >= 0) {
     c.any = true;
     c.last_t = t;
+    c.last_device = device_t;
     c.last_frame = m.frame;
   }
   return m;

@@ -1,7 +1,10 @@
 // Frame matching across cameras by timestamp. Frame index k of a session is the instant
 // t0 + k / fps on the host clock, t0 being the first frame of the recording. Each
 // camera's frames are placed relative to its previous frame (so that a camera running
-// half a period out of phase does not alternate between two indices), and every frame
+// half a period out of phase does not alternate between two indices): by the camera's
+// own clock when it has one (device timestamps do not jitter with the host's load, so a
+// frame that reaches the host late still lands on its index), by the host clock
+// otherwise or when the two disagree by more than `kMaxHostLagS`. Every frame
 // farther than the tolerance from its index's instant is flagged out of sync. Two
 // frames of one camera falling on one index make the later one a duplicate.
 // AnalyzeSync then says, once the frames are placed, which of them are out of sync with
@@ -25,8 +28,13 @@ class FrameMatcher {
   };
   // Sets the instant of frame 0 (host clock). Without it the first frame assigned sets it.
   void SetStart(uint64_t t0_ns);
-  // Thread-safe; call in each camera's arrival order.
-  Match Assign(int camera, uint64_t time_ns);
+  // Thread-safe; call in each camera's arrival order. `device_time_ns` is the camera's
+  // own timestamp in nanoseconds (0: none).
+  Match Assign(int camera, uint64_t time_ns, uint64_t device_time_ns = 0);
+
+  // A camera's clock is followed while the index it gives stays within this of the
+  // host clock's (a frame may reach the host this late); beyond it the host clock rules.
+  static constexpr double kMaxHostLagS = 0.25;
 
   double period_s() const { return period_; }
   double tolerance_s() const { return tol_; }
@@ -39,6 +47,7 @@ class FrameMatcher {
   struct Cam {
     bool any = false;
     uint64_t last_t = 0;
+    uint64_t last_device = 0;
     int64_t last_frame = 0;
   };
   std::vector<Cam> cams_;

@@ -11,6 +11,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev iproute2
   libcpp-httplib-dev nodejs chromium chromium-driver
+  liblo-dev liblo-tools
 )
 if [[ -n "${MOCAP_EXTRA_PACKAGES:-}" ]]; then
   # shellcheck disable=SC2206

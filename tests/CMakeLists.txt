@@ -13,8 +13,10 @@ target_compile_definitions(mocap_testing INTERFACE
 
 # SERIAL: a gtest filter of tests that must run alone (they time real network traffic):
 # they become one ctest entry with RUN_SERIAL, and are left out of the parallel set.
+# LONG: a gtest filter of long runs: one ctest entry labelled `long` (left out of the
+# default run by scripts/test.sh), and left out of the other entries.
 function(mocap_test_suite module)
-  cmake_parse_arguments(T "" "SERIAL" "DEPS" ${ARGN})
+  cmake_parse_arguments(T "" "SERIAL;LONG" "DEPS" ${ARGN})
   file(GLOB _src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*.cpp)
   if(NOT _src)
     return()
@@ -25,7 +27,12 @@ function(mocap_test_suite module)
   target_link_libraries(${_name} PRIVATE ${T_DEPS} mocap_testing GTest::gtest GTest::gtest_main GTest::gmock)
   target_compile_options(${_name} PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-restrict)
   add_dependencies(${_name} mocap)
-  if(T_SERIAL)
+  if(T_LONG)
+    gtest_discover_tests(${_name} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${T_LONG}"
+                         PROPERTIES LABELS ${module})
+    add_test(NAME ${module}_long COMMAND ${_name} --gtest_filter=${T_LONG})
+    set_tests_properties(${module}_long PROPERTIES LABELS "${module};long")
+  elseif(T_SERIAL)
     gtest_discover_tests(${_name} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${T_SERIAL}"
                          PROPERTIES LABELS ${module})
     add_test(NAME ${module}_serial COMMAND ${_name} --gtest_filter=${T_SERIAL})
@@ -38,9 +45,9 @@ endfunction()
 mocap_test_suite(core DEPS mocap_core mocap_ceres)
 mocap_test_suite(formats DEPS mocap_formats)
 mocap_test_suite(data-synth DEPS mocap_synth)
-mocap_test_suite(capture DEPS mocap_capture mocap_synth SERIAL FakeGigE.*)
+mocap_test_suite(capture DEPS mocap_capture mocap_synth mocap_pipeline SERIAL FakeGigE.*)  # pipeline: the live tests
 mocap_test_suite(calibrate DEPS mocap_calibrate mocap_synth)
-mocap_test_suite(reconstruct DEPS mocap_reconstruct mocap_synth)
+mocap_test_suite(reconstruct DEPS mocap_reconstruct mocap_synth LONG RealMotionLong.*)
 mocap_test_suite(retarget DEPS mocap_retarget mocap_synth)
 mocap_test_suite(e2e DEPS mocap_pipeline)
 if(TARGET PkgConfig::HTTPLIB)

@@ -9,11 +9,16 @@
 
 #include "apps/cli/command.h"
 #include "apps/cli/options.h"
+#include "apps/pipeline/live.h"
 #include "capture/recorder.h"
 #include "capture/source.h"
 #include "capture/synth_source.h"
+#include "core/body_model.h"
 #include "core/fileio.h"
+#include "formats/c3d.h"
+#include "formats/markerset_json.h"
 #include "formats/rig_json.h"
+#include "formats/session.h"
 
 namespace mocap::cli {
 namespace {
@@ -75,7 +80,35 @@ struct RecordArgs {
   uint64_t synth_seed = 1;
   bool synth_fast = false;
   double queue_mb = 512;
+  // Live mode.
+  bool live = false, no_frames = false;
+  std::string rig, osc, markerset = "cmu-41", live_out;
+  LiveOptions lo;
 };
+
+// The rig camera of each recorded camera: by serial number, else by session name, else
+// (same count) by position.
+Rig RigForCameras(const std::string& rig_path, const std::vector<std::unique_ptr<CameraSource>>& cams,
+                  const std::vector<std::string>& names) {
+  RequireFile(rig_path, "rig");
+  const Rig full = ReadRigJson(rig_path).rig;
+  Rig out;
+  for (size_t i = 0; i < cams.size(); ++i) {
+    const std::string serial = cams[i]->info().serial;
+    const Camera* hit = nullptr;
+    for (const Camera& c : full.cameras)
+      if (!serial.empty() && c.serial == serial) hit = &c;
+    if (!hit)
+      for (const Camera& c : full.cameras)
+        if (c.name == names[i]) hit = &c;
+    if (!hit && full.size() == int(cams.size())) hit = &full.cameras[i];
+    if (!hit)
+      throw Error(rig_path + ": no camera for " + names[i] + " (" + cams[i]->info().id +
+                  "): match by serial, by name (--names) or give one camera per recorded camera");
+    out.cameras.push_back(*hit);
+  }
+  return out;
+}
 
 Runner SetupRecord(CLI::App* app) {
   auto a = std::make_shared<RecordArgs>();
@@ -112,6 +145,25 @@ Runner SetupRecord(CLI::App* app) {
                "render synthetic frames as fast as the CPU allows, on a virtual clock (every "
                "frame is recorded however long rendering takes)");
   app->add_option("--report", a->report, "write the recording's figures as JSON");
+  app->add_flag("--live", a->live,
+                "detect, reconstruct and label markers while recording (needs --rig); "
+                "centroids go to SESSION/detections.csv, markers to --live-out");
+  app->add_option("--rig", a->rig, "live: the rig the cameras are calibrated in (rig.json)");
+  app->add_option("--osc", a->lo.osc, "live: stream labelled markers over OSC to HOST:PORT");
+  app->add_flag("--no-frames", a->no_frames, "live: store centroids only, no frames");
+  app->add_option("--markerset", a->markerset, "live: cmu-41 (built in) or a marker set file")
+      ->capture_default_str();
+  app->add_option("--live-out", a->live_out, "live: labelled markers (.c3d); default SESSION/live.c3d");
+  app->add_option("--live-threads", a->o.live_threads, "live: detection threads")->capture_default_str();
+  app->add_option("--live-queue", a->o.live_queue_frames,
+                  "live: frames waiting for detection before frames are dropped")
+      ->capture_default_str();
+  app->add_option("--threshold", a->lo.detect.threshold, "live: detection threshold (8-bit grey)")
+      ->capture_default_str();
+  app->add_option("--tpose-seconds", a->lo.label.search_seconds,
+                  "live: the take's start searched for the T-pose (labelled markers stream "
+                  "this much later)")
+      ->capture_default_str();
   return [a] {
     RecordOptions o = a->o;
     if (a->trigger == "free") {
@@ -137,7 +189,12 @@ Runner SetupRecord(CLI::App* app) {
     }
     o.names = SplitList(a->names);
     o.queue_bytes = size_t(a->queue_mb * 1048576.0);
-    Validate(o, "capture record");
+    if (!a->live && (a->no_frames || !a->rig.empty() || !a->lo.osc.empty() || !a->live_out.empty()))
+      throw UsageError("--rig, --osc, --no-frames and --live-out go with --live");
+    if (a->live && a->rig.empty()) throw UsageError("--live needs --rig RIG.json");
+    if (a->live) Validate(a->lo, "capture record --live");
+    o.store_frames = !a->no_frames;
+    if (!a->live) Validate(o, "capture record");
 
     std::vector<std::string> ids;
     if (a->cameras == "all") {
@@ -160,13 +217,35 @@ Runner SetupRecord(CLI::App* app) {
     OpenOptions oo;
     oo.synth_rig = a->synth_rig;
     oo.synth_seed = a->synth_seed;
-    oo.synth_seconds = std::max(o.seconds, 1.0);
+    // Longer than the take: the warm-up frames come first, and a performance that loops
+    // would jump back to its start inside the recording.
+    oo.synth_seconds = std::max(o.seconds, 1.0) + 2.0;
     oo.synth_realtime = !a->synth_fast;
     std::vector<std::unique_ptr<CameraSource>> cams;
     for (const std::string& id : ids) cams.push_back(OpenCamera(id, oo));
 
     bool all_synth = true;
     for (const auto& c : cams) all_synth = all_synth && c->info().interface == "synthetic";
+
+    std::unique_ptr<LivePipeline> live;
+    if (a->live) {
+      std::vector<std::string> names = o.names;
+      for (size_t i = names.size(); i < cams.size(); ++i) names.push_back("cam" + std::to_string(i));
+      const Rig rig = RigForCameras(a->rig, cams, names);
+      MarkerSet ms = BuiltinMarkerSet();
+      if (a->markerset != "cmu-41" && a->markerset != "cmu") {
+        RequireFile(a->markerset, "marker set");
+        ms = ReadMarkerSetJson(a->markerset);
+      }
+      LiveOptions lo = a->lo;
+      // Unpaced synthetic cameras render at their own speed and drift apart; waiting for
+      // all of them costs no recording time.
+      if (a->synth_fast) lo.reorder_frames = 10000;
+      live = std::make_unique<LivePipeline>(rig, o.fps, ms, BuiltinSkeleton(), lo);
+      o.live = live->Callback();
+      Validate(o, "capture record");
+      if (!a->live_out.empty()) RequireOutput(a->live_out);
+    }
 
     g_stop = false;
     o.stop = &g_stop;
@@ -181,6 +260,25 @@ Runner SetupRecord(CLI::App* app) {
     std::signal(SIGINT, old_int);
     std::signal(SIGTERM, old_term);
     progress.Done();
+
+    if (live) {
+      live->Finish();
+      SessionInfo info = ReadSessionInfo(a->out);
+      WriteDetectionsCsv(a->out + "/detections.csv", live->detections(s.frame_count), info);
+      const std::string markers = a->live_out.empty() ? a->out + "/live.c3d" : a->live_out;
+      WriteC3d(markers, live->markers(s.frame_count));
+      const LiveSummary ls = live->summary();
+      info.extra["capture"]["live"] = ls.ToJson();
+      info.extra["capture"]["live"]["markers"] = markers;
+      WriteSessionInfo(a->out, info);
+      std::printf("live: %lld frames reconstructed (%lld without every camera), %lld labelled "
+                  "samples, %lld OSC bundles; T-pose at frame %d; detection %.2f s CPU, "
+                  "reconstruction %.2f s; latency median %.1f ms, max %.1f ms -> %s\n",
+                  (long long)ls.frames_reconstructed, (long long)ls.frames_incomplete,
+                  (long long)ls.labelled, (long long)ls.osc_bundles, ls.start.tpose_frame,
+                  ls.detect_seconds, ls.reconstruct_seconds, ls.latency_ms_median,
+                  ls.latency_ms_max, markers.c_str());
+    }
 
     if (all_synth) {
       // The rig the frames were rendered with, named as in the session.
@@ -199,22 +297,25 @@ Runner SetupRecord(CLI::App* app) {
     std::printf("%s: %d frames x %zu cameras, %.1f MB in %.2f s (%.1f MB/s)\n", a->out.c_str(),
                 s.frame_count, s.cameras.size(), s.bytes / 1e6, s.seconds,
                 s.seconds > 0 ? s.bytes / 1e6 / s.seconds : 0.0);
-    std::printf("%-8s %-30s %-7s %8s %8s %8s %8s %8s %8s %8s\n", "CAMERA", "ID", "STATUS",
-                "WRITTEN", "MISSING", "QUEUE", "DUPL", "OFFSYNC", "INCOMPL", "DEVGAPS");
+    std::printf("%-8s %-30s %-7s %8s %8s %8s %8s %8s %8s %8s %8s\n", "CAMERA", "ID", "STATUS",
+                "WRITTEN", "MISSING", "QUEUE", "DUPL", "OFFSYNC", "INCOMPL", "DEVGAPS", "LIVEDROP");
     bool fault = false;
     for (const CameraReport& c : s.cameras) {
-      std::printf("%-8s %-30s %-7s %8lld %8lld %8lld %8lld %8lld %8lld %8lld\n", c.name.c_str(),
-                  c.id.c_str(), c.status.c_str(), (long long)c.written, (long long)c.missing,
-                  (long long)c.dropped_queue, (long long)c.duplicates, (long long)c.out_of_sync,
-                  (long long)c.incomplete, (long long)c.device_gaps);
+      std::printf("%-8s %-30s %-7s %8lld %8lld %8lld %8lld %8lld %8lld %8lld %8lld\n",
+                  c.name.c_str(), c.id.c_str(), c.status.c_str(), (long long)c.written,
+                  (long long)c.missing, (long long)c.dropped_queue, (long long)c.duplicates,
+                  (long long)c.out_of_sync, (long long)c.incomplete, (long long)c.device_gaps,
+                  (long long)c.live_dropped);
       if (c.status != "ok") {
         fault = true;
         std::cerr << "warning: camera " << c.name << " (" << c.id << ") " << c.status << ": "
                   << c.message << "\n";
       }
     }
+    if (!s.message.empty() && s.ended == "complete") std::cerr << "warning: " << s.message << "\n";
     if (!a->report.empty()) {
       nlohmann::json j = s.ToJson();
+      if (live) j["live"] = live->summary().ToJson();
       j["session"] = a->out;
       j["frame_count"] = s.frame_count;
       WriteFileAtomic(a->report, j.dump(2) + "\n");

@@ -24,6 +24,9 @@ using nlohmann::json;
 constexpr double kFps = 20;
 constexpr double kPeriodS = 1.0 / kFps;
 constexpr double kToleranceS = 0.25 * kPeriodS;  // the recorder's default
+// Periods a fake camera's frame timer may slip over a 4 s recording on a loaded host:
+// up to 7 seen at load average ~8 on 2 cores (docs/capture.md, "The 2-frame loss").
+constexpr int kMaxTimerSlipFrames = 8;
 
 std::string ReadText(const std::string& p) {
   std::ifstream in(p);
@@ -185,15 +188,26 @@ TEST_F(FakeGigE, CameraKilledMidRecordingLeavesTheOtherReadable) {
   const SessionInfo info = ReadSessionInfo(session);
   EXPECT_EQ(info.frame_count, 80);
   const json& c = info.extra["capture"]["cameras"];
+  // The survivor: recorded to the end, and not one frame it made was lost (no id skipped,
+  // nothing dropped, duplicated or damaged). It may have made fewer frames than the 80
+  // periods: the fake camera is a user process whose frame timer slips when the host is
+  // loaded (the kill's cleanup adds to it), and an index it produced no frame for is
+  // counted as missing.
   EXPECT_EQ(c[0]["status"], "ok");
-  EXPECT_EQ(c[0]["frames_written"], 80) << c[0].dump();
-  EXPECT_EQ(c[0]["missing"], 0) << c[0].dump();
+  for (const char* k : {"dropped_queue", "dropped_disk", "duplicates", "incomplete", "device_gaps",
+                        "driver_drops"})
+    EXPECT_EQ(c[0][k], 0) << k << ": " << c[0].dump();
+  const int written0 = c[0]["frames_written"].get<int>();
+  EXPECT_EQ(written0 + c[0]["missing"].get<int>(), 80) << c[0].dump();
+  EXPECT_GE(written0, 80 - kMaxTimerSlipFrames) << c[0].dump();
   EXPECT_EQ(c[1]["status"], "lost");
   EXPECT_GE(c[1]["frames_written"].get<int>(), 15);
   EXPECT_LT(c[1]["frames_written"].get<int>(), 80);
   EXPECT_EQ(c[1]["missing"].get<int>(), 80 - c[1]["frames_written"].get<int>());
   SessionFrames frames(session);
-  for (int k = 0; k < 80; ++k) ASSERT_FALSE(frames.Read(0, k).empty()) << k;
+  int readable = 0;
+  for (int k = 0; k < 80; ++k) readable += !frames.Read(0, k).empty();
+  EXPECT_EQ(readable, written0);
 }
 
 TEST_F(FakeGigE, RecorderKilledThenRecoverKeepsEveryWholeFrame) {

@@ -28,6 +28,42 @@ TEST(FrameMatcher, JitteredFramesLandOnTheirIndex) {
   }
 }
 
+TEST(FrameMatcher, FrameReachingTheHostLateKeepsItsIndexByTheDeviceClock) {
+  // A loaded host delivers frame 5 0.6 periods late and frame 6 on time. By the host
+  // clock alone frame 5 would take index 6 and frame 6 would be a duplicate (one frame
+  // missing, one dropped); the camera's timestamps say each is one period after the last.
+  constexpr uint64_t kLateNs = 6 * kPeriodNs / 10;
+  FrameMatcher m(1, kFps, 0.25 / kFps);
+  m.SetStart(kT0);
+  for (int k = 0; k < 10; ++k) {
+    const uint64_t device = 5000 + uint64_t(k) * kPeriodNs;
+    const uint64_t host = kT0 + uint64_t(k) * kPeriodNs + (k == 5 ? kLateNs : 0);
+    const auto r = m.Assign(0, host, device);
+    EXPECT_EQ(r.frame, k);
+    EXPECT_FALSE(r.duplicate) << k;
+  }
+  // A real gap in the camera's clock is still a gap.
+  EXPECT_EQ(m.Assign(0, kT0 + 12 * kPeriodNs, 5000 + 12 * kPeriodNs).frame, 12);
+  // Without device timestamps the host clock decides, as before.
+  FrameMatcher h(1, kFps, 0.25 / kFps);
+  h.SetStart(kT0);
+  EXPECT_EQ(h.Assign(0, kT0).frame, 0);
+  EXPECT_EQ(h.Assign(0, kT0 + kPeriodNs + kLateNs).frame, 2);
+}
+
+TEST(FrameMatcher, DeviceClockFarFromTheHostIsNotFollowed) {
+  // A camera clock that disagrees with the host by more than kMaxHostLagS (here one
+  // that ticks at half speed) is overruled by the host clock.
+  FrameMatcher m(1, kFps, 0.25 / kFps);
+  m.SetStart(kT0);
+  int64_t last = 0;
+  for (int k = 0; k < 100; ++k) {
+    const auto r = m.Assign(0, kT0 + uint64_t(k) * kPeriodNs, 1 + uint64_t(k) * kPeriodNs * 2);
+    last = r.frame;
+  }
+  EXPECT_NEAR(double(last), 99.0, FrameMatcher::kMaxHostLagS * kFps + 1);
+}
+
 TEST(FrameMatcher, GapsDuplicatesAndOutOfSyncAreTold) {
   FrameMatcher m(2, kFps, 0.25 / kFps);
   m.SetStart(kT0);
@@ -57,7 +93,9 @@ TEST(FrameMatcher, CameraHalfAPeriodOutOfPhaseDoesNotAlternate) {
   for (int k = 0; k < 300; ++k) {
     const auto r = m.Assign(1, kT0 + uint64_t(k) * kPeriodNs + kPeriodNs / 2 + uint64_t(jitter(rng) + 300000) - 300000);
     EXPECT_FALSE(r.duplicate) << k;
-    if (last >= 0) EXPECT_EQ(r.frame, last + 1) << k;
+    if (last >= 0) {
+      EXPECT_EQ(r.frame, last + 1) << k;
+    }
     last = r.frame;
   }
 }
