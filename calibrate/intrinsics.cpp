@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Eigenvalues>
 #include <opencv2/calib3d.hpp>
 
 #include "core/error.h"
@@ -170,6 +171,23 @@ void Uncertainty(const std::vector<const BoardView*>& views, const TargetSpec& t
   for (int i = 0; i < nd; ++i) s->std_dist[i] = std::sqrt(std::max(0.0, cov(4 + i, 4 + i)));
 }
 
+// Standard deviation of a view's board points across their main direction (metres):
+// near zero for points on one line, which pin no homography down (and make
+// fisheye::calibrate's initialisation fail an assertion).
+double SpreadAcross(const BoardView& v, const TargetSpec& t) {
+  if (v.ids.size() < 3) return 0;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (int id : v.ids) mean += t.Point(id).head<2>();
+  mean /= static_cast<double>(v.ids.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (int id : v.ids) {
+    const Eigen::Vector2d d = t.Point(id).head<2>() - mean;
+    cov += d * d.transpose();
+  }
+  cov /= static_cast<double>(v.ids.size());
+  return std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues()(0)));
+}
+
 }  // namespace
 
 IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& all, const TargetSpec& target,
@@ -187,6 +205,9 @@ IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& all, const T
       s.views[i].used = false;
       s.views[i].reason = all[i].ids.empty() ? "target not found" : "too few points";
       missing.push_back(all[i].name);
+    } else if (SpreadAcross(all[i], target) < 0.5 * target.square) {
+      s.views[i].used = false;
+      s.views[i].reason = "points nearly on a line (too little of the board seen)";
     } else if (all[i].width != width || all[i].height != height) {
       s.views[i].used = false;
       s.views[i].reason = "image size differs from the camera's";
@@ -210,7 +231,12 @@ IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& all, const T
     used_idx.clear();
     for (size_t i = 0; i < all.size(); ++i)
       if (usable[i]) used.push_back(&all[i]), used_idx.push_back(static_cast<int>(i));
-    fit = RunOpenCv(used, target, cv::Size(width, height), opt);
+    try {
+      fit = RunOpenCv(used, target, cv::Size(width, height), opt);
+    } catch (const cv::Exception& e) {
+      throw Error("intrinsics: OpenCV could not calibrate from the " + std::to_string(used.size()) + " views of " +
+                  target.text + " (" + e.err + ")");
+    }
     if (!std::isfinite(fit.rms)) throw Error("intrinsics: the calibration diverged (" + target.text + ")");
     // Views that fit much worse than the rest (a misdetected board, motion blur) go.
     const Intrinsics K = ToIntrinsics(fit, width, height, opt.model);

@@ -8,6 +8,7 @@
 #include <apriltag/tag25h9.h>
 #include <apriltag/tag36h11.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <memory>
@@ -67,7 +68,8 @@ bool DetectChessboard(const cv::Mat& gray, const TargetSpec& spec, BoardView* v)
   std::vector<cv::Point2f> corners;
   const cv::Size pattern(spec.cols, spec.rows);
   if (!cv::findChessboardCorners(gray, pattern, corners,
-                                 cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE))
+                                 cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE |
+                                     cv::CALIB_CB_FAST_CHECK))  // images without the board: fast
     return false;
   cv::cornerSubPix(gray, corners, cv::Size(11, 11), cv::Size(-1, -1),
                    cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.001));
@@ -118,8 +120,17 @@ bool DetectCharuco(const cv::Mat& gray, const TargetSpec& spec, BoardView* v) {
     cv::perspectiveTransform(in, out, H);
     const double side_px = std::sqrt(std::abs(cv::contourArea(dst)) / (src.size() / 4));
     if (cv::norm(out[0] - cc[k]) > 0.15 * side_px + 1.0) continue;
+    // interpolateCornersCharuco's own refinement leaves the corners half a pixel off on
+    // rendered boards (BoardDetect.Charuco): refine each on the chessboard's saddle with a
+    // window of a quarter of the marker's side (smaller ones slide onto the corners of
+    // the markers next to it).
+    std::vector<cv::Point2f> one{cc[k]};
+    const int half = std::clamp(static_cast<int>(0.25 * side_px), 2, 8);
+    cv::cornerSubPix(gray, one, cv::Size(half, half), cv::Size(-1, -1),
+                     cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 40, 0.001));
+    if (cv::norm(one[0] - out[0]) > 0.15 * side_px + 1.0) continue;
     v->ids.push_back(id);
-    v->px.emplace_back(cc[k].x, cc[k].y);
+    v->px.emplace_back(one[0].x, one[0].y);
   }
   return v->ids.size() >= 4;
 }
@@ -165,10 +176,11 @@ bool DetectAprilGrid(const cv::Mat& gray, const TargetSpec& spec, BoardView* v) 
   apriltag_detections_destroy(dets);
   apriltag_detector_destroy(td);
   if (ids.size() < 8) return false;
-  // The library's corners are good to a fraction of a pixel; sub-pixel refinement on
-  // the black square's corner makes them as precise as chessboard corners.
-  cv::cornerSubPix(gray, pts, cv::Size(5, 5), cv::Size(-1, -1),
-                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.01));
+  // The library puts pixel centres at +0.5 (its (0, 0) is the top-left pixel's corner);
+  // ours, as OpenCV's, at integers. Its edge-refined corners are good to a few hundredths
+  // of a pixel on rendered tags (BoardDetect.*); cornerSubPix on a tag's L-shaped corner
+  // is worse (it can slide along an edge), so it is not used.
+  for (cv::Point2f& p : pts) p -= cv::Point2f(0.5f, 0.5f);
   for (size_t i = 0; i < ids.size(); ++i) {
     v->ids.push_back(ids[i]);
     v->px.emplace_back(pts[i].x, pts[i].y);
@@ -238,6 +250,8 @@ Eigen::Vector3d TargetSpec::Point(int id) const {
     }
   }
 }
+
+int ArucoDictionaryId(const std::string& name) { return ArucoDictionary(name, name); }
 
 bool DetectTarget(const Image& image, const TargetSpec& spec, BoardView* view) {
   view->ids.clear();

@@ -43,6 +43,10 @@ struct BoardView {
   int width = 0, height = 0;        // of the image
 };
 
+// OpenCV's cv::aruco::PREDEFINED_DICTIONARY_NAME of a DICT name of the spec; throws
+// UsageError for an unknown one.
+int ArucoDictionaryId(const std::string& name);
+
 // Finds the target; returns false (view.ids empty) when it is not there. Partial views
 // are returned for ChArUco and AprilGrid (a chessboard must be seen whole).
 bool DetectTarget(const Image& image, const TargetSpec& spec, BoardView* view);

@@ -3,7 +3,10 @@
 // them with --report.
 #include <chrono>
 #include <ctime>
+#include <atomic>
 #include <filesystem>
+#include <mutex>
+#include <thread>
 
 #include "apps/cli/command.h"
 #include "apps/cli/options.h"
@@ -11,6 +14,7 @@
 #include "calibrate/geometry.h"
 #include "calibrate/intrinsics.h"
 #include "calibrate/quality.h"
+#include "calibrate/rig_boards.h"
 #include "calibrate/target.h"
 #include "apps/pipeline/html_report.h"
 #include "calibrate/wand.h"
@@ -144,6 +148,107 @@ struct RigArgs {
   calib::WandOptions opt;
 };
 
+// Intrinsics for a session's cameras: --intrinsics, else SESSION/intrinsics.json, else
+// SESSION/rig.json.
+std::string IntrinsicsFile(const std::string& session, const std::string& given) {
+  if (!given.empty()) {
+    RequireFile(given, "intrinsics");
+    return given;
+  }
+  for (const char* n : {"intrinsics.json", "rig.json"})
+    if (fs::is_regular_file(fs::path(session) / n)) return (fs::path(session) / n).string();
+  throw Error(session + ": no intrinsics (give --intrinsics RIG.json, or put intrinsics.json in the session)");
+}
+
+// `calibrate rig SESSION --target SPEC`: the board found in every camera's frames, then
+// the rig from the views that several cameras share.
+int RunBoardRig(const RigArgs& a) {
+  const calib::TargetSpec spec = calib::TargetSpec::Parse(a.target);
+  if (!a.init.empty()) throw UsageError("--init refines a wand calibration; it does not apply to --target");
+  calib::BoardRigOptions opt;
+  opt.refine_intrinsics = a.opt.refine_intrinsics;
+  opt.threads = std::max(1, a.opt.threads);
+  Validate(opt, "calibrate rig");
+  const SessionInfo info = ReadSessionInfo(a.session);
+  Rig rig = SessionRig(info, IntrinsicsFile(a.session, a.intrinsics));
+  const int C = rig.size(), V = info.frame_count;
+  if (!SessionHasFrames(a.session, info)) throw Error(a.session + ": no frames/ to find the board in");
+  // Detection, frames over the threads.
+  std::vector<std::vector<calib::BoardView>> views(C, std::vector<calib::BoardView>(V));
+  const long total = static_cast<long>(C) * V;
+  std::atomic<long> next{0}, done{0};
+  std::mutex mu;
+  std::string failure;
+  Progress prog("finding the board", total);
+  auto work = [&] {
+    for (long k; (k = next++) < total;) {
+      const int c = static_cast<int>(k / V), v = static_cast<int>(k % V);
+      calib::BoardView& bv = views[c][v];
+      const std::string path = FindFrame(a.session, rig.cameras[c].name, v);
+      bv.name = path.empty() ? FramePath(a.session, rig.cameras[c].name, v) : path;
+      try {
+        if (!path.empty()) {
+          const Image img = ReadImage(path);
+          const Intrinsics& K = rig.cameras[c].intrinsics;
+          if (img.width != K.width || img.height != K.height)
+            throw Error(path + ": image is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                        ", camera '" + rig.cameras[c].name + "' is " + std::to_string(K.width) + "x" +
+                        std::to_string(K.height));
+          calib::DetectTarget(img, spec, &bv);
+        }
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (failure.empty()) failure = e.what();
+      }
+      const long d = ++done;
+      std::lock_guard<std::mutex> lock(mu);
+      prog.Update(d);
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < opt.threads; ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  prog.Done();
+  if (!failure.empty()) throw Error(failure);
+  const calib::BoardRigSummary s = calib::CalibrateRigFromBoards(views, spec, opt, &rig);
+  // Quality figures, in rig.json and in the report, as the wand path writes them.
+  nlohmann::json cams = nlohmann::json::array();
+  Report r;
+  r.Add("calibrate", "rms", s.rms_px, "px");
+  r.Add("calibrate", "initial rms", s.initial_rms_px, "px");
+  r.Add("calibrate", "board views used", s.views_used, "");
+  r.Add("calibrate", "camera views dropped", static_cast<double>(s.dropped.size()), "");
+  r.Add("calibrate", "seconds", s.seconds, "s");
+  for (const auto& q : s.cameras) {
+    r.Add("camera " + q.name, "rms", q.rms_px, "px");
+    r.Add("camera " + q.name, "views", q.views, "");
+    r.Add("camera " + q.name, "points", q.points, "");
+    cams.push_back({{"name", q.name}, {"rms_px", q.rms_px}, {"points", q.points}, {"views", q.views},
+                    {"outliers", q.outliers}, {"coverage", q.coverage}, {"warning", q.warning}});
+  }
+  CompareWithTruth(a.session, rig, false, &r);
+  nlohmann::json quality = {{"method", "boards"}, {"time", NowIso()}, {"target", a.target},
+                            {"rms_px", s.rms_px}, {"views_used", s.views_used}, {"observations", s.observations},
+                            {"refine_intrinsics", opt.refine_intrinsics}, {"cameras", cams},
+                            {"dropped", s.dropped}, {"warnings", s.warnings}};
+  WriteRigJson(a.out, rig, {{"calibration", quality}});
+  if (!a.plots.empty()) {
+    fs::create_directories(a.plots);
+    for (int c = 0; c < rig.size(); ++c)
+      calib::WriteResidualPlot((fs::path(a.plots) / (rig.cameras[c].name + "_residuals.png")).string(),
+                               rig.cameras[c], c, s.residuals);
+  }
+  r.extra()["cameras"] = cams;
+  r.extra()["dropped"] = s.dropped;
+  r.extra()["warnings"] = s.warnings;
+  r.extra()["solver"] = s.message;
+  for (const auto& d : s.dropped) std::fprintf(stderr, "dropped %s\n", d.c_str());
+  for (const auto& w : s.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+  EmitReport(r, a.report);
+  return 0;
+}
+
 Runner SetupRig(CLI::App* app) {
   auto a = std::make_shared<RigArgs>();
   app->add_option("session", a->session, "session folder with detections.csv")->required();
@@ -164,11 +269,9 @@ Runner SetupRig(CLI::App* app) {
     RequireDir(a->session, "session");
     if (!a->report_html.empty()) RequireOutput(a->report_html);
     RequireOutput(a->out);
-    if (!a->target.empty()) {
-      calib::TargetSpec::Parse(a->target);
-      throw Error("calibrate rig --target: rig calibration from board views is not available yet; "
-                  "calibrate each camera with `mocap calibrate intrinsics` and the rig with a wand wave");
-    }
+    if (!a->target.empty() && !a->report_html.empty())
+      throw UsageError("--report-html is written for wand calibrations only");
+    if (!a->target.empty()) return RunBoardRig(*a);
     a->opt.wand = calib::WandSpec::Parse(a->wand);
     Validate(a->opt, "calibrate rig");
     const SessionInfo info = ReadSessionInfo(a->session);

@@ -1,12 +1,14 @@
-// `mocap synth wand|lframe`: synthetic calibration captures with ground truth.
+// `mocap synth wand|lframe|board`: synthetic calibration captures with ground truth.
 #include <filesystem>
 
 #include "apps/cli/command.h"
 #include "apps/cli/options.h"
 #include "calibrate/floor.h"
 #include "calibrate/geometry.h"
+#include "calibrate/target.h"
 #include "calibrate/wand.h"
 #include "core/rotation.h"
+#include "data-synth/board.h"
 #include "data-synth/rig.h"
 #include "data-synth/wand.h"
 #include "formats/rig_json.h"
@@ -94,8 +96,76 @@ Runner SetupLFrame(CLI::App* app) {
   };
 }
 
+struct BoardArgs {
+  std::string out, rig = "studio-8", target;
+  int threads = 0;
+  synth::BoardViewsOptions views;
+  synth::BoardRenderOptions render;
+};
+
+synth::BoardPattern PatternFor(const calib::TargetSpec& t) {
+  switch (t.type) {
+    case calib::TargetType::kChessboard: return synth::BoardPattern::Chessboard(t.cols, t.rows, t.square);
+    case calib::TargetType::kCharuco:
+      return synth::BoardPattern::Charuco(t.cols, t.rows, t.square, t.marker, calib::ArucoDictionaryId(t.dictionary));
+    default: return synth::BoardPattern::AprilGrid(t.cols, t.rows, t.square, t.spacing, t.dictionary);
+  }
+}
+
+// A rig spec (studio-8, ring:N...) or a rig.json; a camera without a pose (an
+// intrinsics file) is put at the origin looking along +Y.
+Rig BoardRig(const std::string& spec) {
+  if (!fs::is_regular_file(spec)) return synth::MakeStudioRig(synth::ParseRigSpec(spec));
+  Rig rig = ReadRigJson(spec).rig;
+  if (rig.cameras.empty()) throw Error(spec + ": no cameras");
+  for (Camera& c : rig.cameras)
+    if (!c.has_pose) {
+      c.pose = synth::LookAt(Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0, 1, 1));
+      c.has_pose = true;
+    }
+  return rig;
+}
+
+Runner SetupBoard(CLI::App* app) {
+  auto a = std::make_shared<BoardArgs>();
+  app->add_option("--out", a->out, "session folder to write")->required();
+  app->add_option("--rig", a->rig, "studio-8, studio-N, ring:N[:WxH][:fisheye] or a rig.json");
+  app->add_option("--target", a->target, "chessboard:COLSxROWS:SQUARE, charuco:..., aprilgrid:... (docs/calibration.md)")
+      ->required();
+  app->add_option("--views", a->views.views, "board poses");
+  app->add_option("--tilt", a->views.tilt_max_deg, "largest tilt of the board away from its camera, degrees");
+  app->add_option("--fill", a->views.fill_max, "one camera: largest fraction of the image width the board fills");
+  app->add_option("--volume", a->views.volume_radius_m, "several cameras: board centres within this of the aim point, m");
+  app->add_option("--noise", a->render.noise_sigma, "sensor noise, grey levels");
+  app->add_option("--blur", a->render.blur_sigma, "optical blur, pixels");
+  app->add_option("--supersample", a->render.supersample, "subsamples per pixel along each axis");
+  app->add_option("--seed", a->views.seed, "random seed");
+  app->add_option("--threads", a->threads, "rendering threads (0: one per core)");
+  return [a] {
+    const calib::TargetSpec spec = calib::TargetSpec::Parse(a->target);
+    Validate(a->views, "synth board");
+    Validate(a->render, "synth board");
+    a->render.seed = a->views.seed;
+    const Rig rig = BoardRig(a->rig);
+    const synth::BoardPattern board = PatternFor(spec);
+    const std::vector<CameraPose> poses = synth::MakeBoardPoses(rig, board, a->views);
+    Progress prog("rendering", static_cast<long>(poses.size()) * rig.size());
+    synth::WriteBoardSession(a->out, rig, board, a->target, poses, a->render, a->threads,
+                             [&](long done, long) { prog.Update(done); });
+    prog.Done();
+    long seen = 0;
+    for (const CameraPose& p : poses)
+      for (const Camera& c : rig.cameras) seen += !synth::TrueBoardPoints(c, board, p).empty();
+    std::printf("wrote %s: %d cameras, %zu board views, %ld camera views with board points\n", a->out.c_str(),
+                rig.size(), poses.size(), seen);
+    return 0;
+  };
+}
+
 Registrar wand("synth", "wand", "a wand wave (unlabelled 2D detections) with ground truth", SetupWand);
 Registrar lframe("synth", "lframe", "a static L-frame or floor markers seen by a rig, with ground truth", SetupLFrame);
+Registrar board("synth", "board", "rendered calibration-board views (chessboard, ChArUco, AprilGrid) with ground truth",
+                SetupBoard);
 
 }  // namespace
 }  // namespace mocap::cli
