@@ -7,9 +7,11 @@ target_link_libraries(mocap_pipeline PUBLIC mocap_retarget mocap_reconstruct moc
                       mocap_capture mocap_synth mocap_formats mocap_core)
 target_compile_options(mocap_pipeline PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-restrict)
 include(${CMAKE_CURRENT_SOURCE_DIR}/pipeline/CMakeLists.txt)  # liblo for the live pipeline
+mocap_precompile(mocap_pipeline)
 
 file(GLOB _cli_src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(mocap ${_cli_src})
 target_link_libraries(mocap PRIVATE mocap_pipeline CLI11::CLI11)
 target_compile_options(mocap PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-restrict)
+mocap_precompile(mocap <CLI/CLI.hpp>)  # CLI11 is header-only and the heaviest parse here
 install(TARGETS mocap RUNTIME DESTINATION bin)

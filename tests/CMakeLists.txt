@@ -11,12 +11,16 @@ target_compile_definitions(mocap_testing INTERFACE
   MOCAP_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}"
   MOCAP_CLI="$<TARGET_FILE:mocap>")
 
-# SERIAL: a gtest filter of tests that must run alone (they time real network traffic):
-# they become one ctest entry with RUN_SERIAL, and are left out of the parallel set.
-# LONG: a gtest filter of long runs: one ctest entry labelled `long` (left out of the
-# default run by scripts/test.sh), and left out of the other entries.
+# Filters of tests that run as one ctest entry of their own, and are left out of the
+# entries discovered one per test:
+#   SERIAL: tests that must run alone (they time real network traffic): RUN_SERIAL.
+#   LONG:   long runs, labelled `long`; scripts/test.sh leaves them out unless
+#           MOCAP_LONG_TESTS=1. DISABLED_ tests named here run too.
+#   HEAVY:  accuracy runs over whole synthetic takes, labelled `heavy`; they run in the
+#           Release stage, and the sanitizer stage leaves them out (the code they run
+#           is exercised there by the shorter tests).
 function(mocap_test_suite module)
-  cmake_parse_arguments(T "" "SERIAL;LONG" "DEPS" ${ARGN})
+  cmake_parse_arguments(T "" "SERIAL;LONG;HEAVY" "DEPS" ${ARGN})
   file(GLOB _src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*.cpp)
   if(NOT _src)
     return()
@@ -27,18 +31,33 @@ function(mocap_test_suite module)
   target_link_libraries(${_name} PRIVATE ${T_DEPS} mocap_testing GTest::gtest GTest::gtest_main GTest::gmock)
   target_compile_options(${_name} PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-restrict)
   add_dependencies(${_name} mocap)
-  if(T_LONG)
-    gtest_discover_tests(${_name} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${T_LONG}"
+  mocap_precompile(${_name} <gtest/gtest.h>)
+
+  set(_own "")
+  foreach(_kind SERIAL LONG HEAVY)
+    if(T_${_kind})
+      list(APPEND _own ${T_${_kind}})
+    endif()
+  endforeach()
+  if(_own)
+    string(JOIN ":" _exclude ${_own})
+    gtest_discover_tests(${_name} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${_exclude}"
                          PROPERTIES LABELS ${module})
-    add_test(NAME ${module}_long COMMAND ${_name} --gtest_filter=${T_LONG})
-    set_tests_properties(${module}_long PROPERTIES LABELS "${module};long")
-  elseif(T_SERIAL)
-    gtest_discover_tests(${_name} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${T_SERIAL}"
-                         PROPERTIES LABELS ${module})
-    add_test(NAME ${module}_serial COMMAND ${_name} --gtest_filter=${T_SERIAL})
-    set_tests_properties(${module}_serial PROPERTIES RUN_SERIAL TRUE LABELS ${module})
   else()
     gtest_discover_tests(${_name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module})
+  endif()
+  if(T_SERIAL)
+    add_test(NAME ${module}_serial COMMAND ${_name} --gtest_filter=${T_SERIAL})
+    set_tests_properties(${module}_serial PROPERTIES RUN_SERIAL TRUE LABELS ${module})
+  endif()
+  if(T_LONG)
+    add_test(NAME ${module}_long COMMAND ${_name} --gtest_also_run_disabled_tests
+             --gtest_filter=${T_LONG})
+    set_tests_properties(${module}_long PROPERTIES LABELS "${module};long")
+  endif()
+  if(T_HEAVY)
+    add_test(NAME ${module}_heavy COMMAND ${_name} --gtest_filter=${T_HEAVY})
+    set_tests_properties(${module}_heavy PROPERTIES LABELS "${module};heavy")
   endif()
 endfunction()
 
@@ -46,9 +65,10 @@ mocap_test_suite(core DEPS mocap_core mocap_ceres)
 mocap_test_suite(formats DEPS mocap_formats)
 mocap_test_suite(data-synth DEPS mocap_synth)
 mocap_test_suite(capture DEPS mocap_capture mocap_synth mocap_pipeline SERIAL FakeGigE.*)  # pipeline: the live tests
-mocap_test_suite(calibrate DEPS mocap_calibrate mocap_synth)
-mocap_test_suite(reconstruct DEPS mocap_reconstruct mocap_synth LONG RealMotionLong.*)
-mocap_test_suite(retarget DEPS mocap_retarget mocap_synth)
+mocap_test_suite(calibrate DEPS mocap_calibrate mocap_synth LONG WandCalibration.DISABLED_Studio8Full)
+mocap_test_suite(reconstruct DEPS mocap_reconstruct mocap_synth LONG RealMotionLong.* HEAVY RealMotion.*)
+mocap_test_suite(retarget DEPS mocap_retarget mocap_synth
+  HEAVY Subject.RecoversBoneLengthsAndJointAnglesFromTheRangeOfMotion:CmuTake.Trial01ExcerptLabelsAndSolvesLegsAndWrists)
 mocap_test_suite(e2e DEPS mocap_pipeline)
 if(TARGET PkgConfig::HTTPLIB)
   mocap_test_suite(viewer DEPS mocap_pipeline PkgConfig::HTTPLIB)  # viewer server, HTML reports
