@@ -7,6 +7,7 @@
 #include <lo/lo.h>
 
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -62,16 +63,28 @@ struct Received {
   int wrong_types = 0;
 };
 
+// liblo's arguments point into the message at OSC's 4-byte alignment, less than the
+// lo_arg union's own: read them through their bytes, not through the union's members.
+template <typename T>
+T Arg(const lo_arg* a) {
+  T v;
+  std::memcpy(&v, reinterpret_cast<const char*>(a), sizeof v);
+  return v;
+}
+const char* StringArg(const lo_arg* a) { return reinterpret_cast<const char*>(a); }
+
 int OnFrameMsg(const char*, const char* types, lo_arg** argv, int, lo_message m, void* user) {
   auto* r = static_cast<Received*>(user);
   std::lock_guard<std::mutex> lock(r->mu);
-  r->frames.push_back({argv[0]->i, argv[2]->i, argv[3]->i, argv[1]->h, lo_message_get_timestamp(m)});
+  r->frames.push_back({Arg<int32_t>(argv[0]), Arg<int32_t>(argv[2]), Arg<int32_t>(argv[3]), Arg<int64_t>(argv[1]),
+                       lo_message_get_timestamp(m)});
   return 0;
 }
 int OnMarkerMsg(const char*, const char*, lo_arg** argv, int, lo_message m, void* user) {
   auto* r = static_cast<Received*>(user);
   std::lock_guard<std::mutex> lock(r->mu);
-  r->markers.push_back({&argv[0]->s, argv[1]->i, argv[2]->f, argv[3]->f, argv[4]->f,
+  r->markers.push_back({StringArg(argv[0]), Arg<int32_t>(argv[1]), Arg<float>(argv[2]), Arg<float>(argv[3]),
+                        Arg<float>(argv[4]),
                         lo_message_get_timestamp(m)});
   return 0;
 }
@@ -87,7 +100,7 @@ int OnLabelsMsg(const char*, const char* types, lo_arg** argv, int argc, lo_mess
   std::vector<std::string> names;
   for (int i = 0; i < argc; ++i) {
     if (types[i] != 's') ++r->wrong_types;
-    else names.push_back(&argv[i]->s);
+    else names.push_back(StringArg(argv[i]));
   }
   r->labels.push_back(names);
   return 0;
