@@ -145,37 +145,7 @@ void WriteRecordedSession(const std::string& dir, const RecordedSessionOptions& 
                              {"reflections", o.render.reflections},
                              {"flicker", o.render.flicker},
                              {"body_occlusion", false}};
-  if (o.write_frames) {
-    for (const Camera& c : t.rig.cameras) fs::create_directories(fs::path(dir) / "frames" / c.name);
-    const long total = long(F) * C;
-    const int nt = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
-    std::atomic<long> next{0}, done{0};
-    std::mutex mu;
-    std::exception_ptr error;
-    std::vector<std::thread> pool;
-    for (int k = 0; k < nt; ++k)
-      pool.emplace_back([&] {
-        try {
-          for (long i; (i = next.fetch_add(1)) < total;) {
-            const int f = static_cast<int>(i / C), c = static_cast<int>(i % C);
-            const Image img = RenderTruthFrame(t, o.render, f, c);
-            WriteImage(FramePath(dir, t.rig.cameras[c].name, f, o.frame_ext), img, o.png_compression);
-            const long d = ++done;
-            if (progress && d % 50 == 0) {
-              std::lock_guard<std::mutex> l(mu);
-              progress(d, total);
-            }
-          }
-        } catch (...) {
-          std::lock_guard<std::mutex> l(mu);
-          if (!error) error = std::current_exception();
-          next = total;
-        }
-      });
-    for (auto& th : pool) th.join();
-    if (error) std::rethrow_exception(error);
-    if (progress) progress(total, total);
-  }
+  if (o.write_frames) WriteTruthFrames(dir, t, o.render, o.frame_ext, o.png_compression, o.threads, progress);
   WriteRigJson((fs::path(dir) / "rig.json").string(), t.rig);
   WriteRigJson((fs::path(dir) / "truth" / "rig.json").string(), t.rig);
   TrcWriteOptions to;

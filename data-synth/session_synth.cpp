@@ -59,6 +59,42 @@ Image RenderTruthFrame(const SynthTruth& t, const RenderOptions& o, int f, int c
   return RenderFrame(t.rig.cameras[c], pts, t.views[f][c], o, c, f);
 }
 
+void WriteTruthFrames(const std::string& dir, const SynthTruth& t, const RenderOptions& render,
+                      const std::string& frame_ext, int png_compression, int threads,
+                      const SynthProgress& progress) {
+  const int F = t.markers.num_frames, C = t.rig.size();
+  for (const Camera& c : t.rig.cameras) fs::create_directories(fs::path(dir) / "frames" / c.name);
+  std::atomic<long> done{0};
+  std::mutex mu;
+  const long total = long(F) * C;
+  std::vector<std::thread> pool;
+  const int nt = threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency());
+  std::atomic<long> next{0};
+  std::exception_ptr error;
+  for (int k = 0; k < nt; ++k)
+    pool.emplace_back([&] {
+      try {
+        for (long i; (i = next.fetch_add(1)) < total;) {
+          const int f = static_cast<int>(i / C), c = static_cast<int>(i % C);
+          const Image img = RenderTruthFrame(t, render, f, c);
+          WriteImage(FramePath(dir, t.rig.cameras[c].name, f, frame_ext), img, png_compression);
+          const long d = ++done;
+          if (progress && d % 50 == 0) {
+            std::lock_guard<std::mutex> l(mu);
+            progress(d, total);
+          }
+        }
+      } catch (...) {
+        std::lock_guard<std::mutex> l(mu);
+        if (!error) error = std::current_exception();
+        next = total;
+      }
+    });
+  for (auto& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+  if (progress) progress(total, total);
+}
+
 void WriteSynthSession(const std::string& dir, const SynthSessionOptions& o, const SynthTruth& t,
                        const SynthProgress& progress) {
   fs::create_directories(fs::path(dir) / "truth");
@@ -73,38 +109,7 @@ void WriteSynthSession(const std::string& dir, const SynthSessionOptions& o, con
                              {"noise_sigma", o.render.noise_sigma},
                              {"reflections", o.render.reflections},
                              {"flicker", o.render.flicker}};
-  if (o.write_frames) {
-    for (const Camera& c : t.rig.cameras) fs::create_directories(fs::path(dir) / "frames" / c.name);
-    std::atomic<long> done{0};
-    std::mutex mu;
-    const long total = long(F) * C;
-    std::vector<std::thread> pool;
-    const int nt = o.threads > 0 ? o.threads : std::max(1u, std::thread::hardware_concurrency());
-    std::atomic<long> next{0};
-    std::exception_ptr error;
-    for (int k = 0; k < nt; ++k)
-      pool.emplace_back([&] {
-        try {
-          for (long i; (i = next.fetch_add(1)) < total;) {
-            const int f = static_cast<int>(i / C), c = static_cast<int>(i % C);
-            const Image img = RenderTruthFrame(t, o.render, f, c);
-            WriteImage(FramePath(dir, t.rig.cameras[c].name, f, o.frame_ext), img, o.png_compression);
-            const long d = ++done;
-            if (progress && d % 50 == 0) {
-              std::lock_guard<std::mutex> l(mu);
-              progress(d, total);
-            }
-          }
-        } catch (...) {
-          std::lock_guard<std::mutex> l(mu);
-          if (!error) error = std::current_exception();
-          next = total;
-        }
-      });
-    for (auto& th : pool) th.join();
-    if (error) std::rethrow_exception(error);
-    if (progress) progress(total, total);
-  }
+  if (o.write_frames) WriteTruthFrames(dir, t, o.render, o.frame_ext, o.png_compression, o.threads, progress);
   WriteRigJson((fs::path(dir) / "rig.json").string(), t.rig);
   WriteRigJson((fs::path(dir) / "truth" / "rig.json").string(), t.rig);
   BvhWriteOptions bo;

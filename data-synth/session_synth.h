@@ -48,6 +48,10 @@ SynthTruth MakeSynthTruth(const SynthSessionOptions& opt);
 Image RenderTruthFrame(const SynthTruth& truth, const RenderOptions& opt, int frame, int camera);
 
 using SynthProgress = std::function<void(long done, long total)>;
+// Renders every camera's every frame into DIR/frames/CAM/ (threads 0: one per core).
+void WriteTruthFrames(const std::string& dir, const SynthTruth& truth, const RenderOptions& render,
+                      const std::string& frame_ext, int png_compression, int threads,
+                      const SynthProgress& progress = {});
 // Writes session.json, rig.json, truth/ and (if asked) frames/.
 void WriteSynthSession(const std::string& dir, const SynthSessionOptions& opt, const SynthTruth& truth,
                        const SynthProgress& progress = {});
