@@ -185,20 +185,31 @@ TEST(FrameStore, DamagedPayloadIsReportedWithItsOffset) {
 TEST(FrameStore, RecoversEveryWholeFrameAfterSigkill) {
   for (int trial = 0; trial < 3; ++trial) {
     TempDir d("store-kill-" + std::to_string(trial));
+    // The writer says when its first frames are down, so that the kill, whatever the
+    // machine's load, lands while it writes and after something whole is on disk.
+    int ready[2];
+    ASSERT_EQ(::pipe(ready), 0);
     const pid_t child = ::fork();
     ASSERT_GE(child, 0);
     if (child == 0) {
+      ::close(ready[0]);
       try {
         StoreWriterOptions o;
         o.sync_interval_s = 0;
         FrameStoreWriter w(d.str(), {"a", "b"}, o);
-        for (int f = 0;; ++f)
+        for (int f = 0;; ++f) {
           for (int c = 0; c < 2; ++c) w.Append(Meta(c, f), Pattern(256, 200, 8, c, f % 50));
+          if (f == 3 && ::write(ready[1], "r", 1) != 1) ::_exit(4);
+        }
       } catch (...) {
         ::_exit(3);
       }
     }
-    ::usleep(useconds_t(40000 + trial * 37000));
+    ::close(ready[1]);
+    char byte = 0;
+    ASSERT_EQ(::read(ready[0], &byte, 1), 1);
+    ::close(ready[0]);
+    ::usleep(useconds_t(trial * 37000));
     ::kill(child, SIGKILL);
     int st = 0;
     ::waitpid(child, &st, 0);
