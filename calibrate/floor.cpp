@@ -1,7 +1,7 @@
 // L-frame and floor-plane world frames.
 #include "calibrate/floor.h"
 
-#include <Eigen/SVD>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -207,12 +207,14 @@ FloorSummary SetFloorFromMarkers(const Detections& det, const FloorOptions& opt,
   Eigen::Vector3d m = Eigen::Vector3d::Zero();
   for (const auto& p : pts) m += p;
   m /= pts.size();
-  Eigen::MatrixXd A(pts.size(), 3);
-  for (size_t i = 0; i < pts.size(); ++i) A.row(i) = (pts[i] - m).transpose();
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
-  if (svd.singularValues()(1) < 1e-3 * std::sqrt(double(pts.size())))
+  // The plane's normal is the scatter matrix's least eigenvector; its eigenvalues are the
+  // squared singular values of the centred points (ascending).
+  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+  for (const auto& p : pts) S += (p - m) * (p - m).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(S);
+  if (std::sqrt(std::max(0.0, eig.eigenvalues()(1))) < 1e-3 * std::sqrt(double(pts.size())))
     throw Error("floor: the floor markers lie on a line; spread 3 or more over the floor");
-  Eigen::Vector3d z = svd.matrixV().col(2);
+  Eigen::Vector3d z = eig.eigenvectors().col(0);
   Eigen::Vector3d cams = Eigen::Vector3d::Zero();
   for (const Camera& c : rig->cameras) cams += c.pose.CentreInWorld();
   cams /= rig->size();

@@ -1,6 +1,7 @@
 // Triangulation and point-set alignment.
 #include "calibrate/geometry.h"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <cmath>
 
@@ -26,8 +27,10 @@ bool TriangulateNormalized(const std::vector<CameraPose>& poses,
     const double s = A.row(r).norm();
     if (s > 0) A.row(r) /= s;
   }
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
-  const Eigen::Vector4d X = svd.matrixV().col(3);
+  // The null vector of A: the least eigenvector of the 4x4 normal matrix (rows scaled
+  // to unit norm keep it well conditioned; the refinement below polishes the point).
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(A.transpose() * A);
+  const Eigen::Vector4d X = eig.eigenvectors().col(0);
   if (std::abs(X(3)) < 1e-12) return false;
   *point = X.head<3>() / X(3);
   if (!point->allFinite()) return false;

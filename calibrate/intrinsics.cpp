@@ -4,10 +4,11 @@
 #include <algorithm>
 #include <cmath>
 
-#include <Eigen/Eigenvalues>
+#include <Eigen/Cholesky>
 #include <opencv2/calib3d.hpp>
 
 #include "core/error.h"
+#include "core/linalg.h"
 
 namespace mocap::calib {
 
@@ -185,7 +186,7 @@ double SpreadAcross(const BoardView& v, const TargetSpec& t) {
     cov += d * d.transpose();
   }
   cov /= static_cast<double>(v.ids.size());
-  return std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues()(0)));
+  return std::sqrt(MinorEigenvalueSym2(cov));
 }
 
 }  // namespace

@@ -10,13 +10,14 @@
 #include <numeric>
 #include <sstream>
 
-#include <Eigen/Eigenvalues>
+#include <Eigen/Cholesky>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
 #include "calibrate/geometry.h"
 #include "calibrate/wand_bundle.h"
 #include "core/error.h"
+#include "core/linalg.h"
 #include "core/rotation.h"
 
 namespace mocap::calib {
@@ -607,7 +608,7 @@ bool TriangulateWandFreeLength(const std::vector<Camera>& cams,
     L += step(5);
     if (step.norm() < 1e-10) break;
   }
-  const Mat6 cov = H.inverse();  // at the (last) linearisation point
+  const Mat6 cov = H.ldlt().solve(Mat6::Identity());  // at the (last) linearisation point
   if (!(L > 0) || !cov.allFinite()) return false;
   out->length = L;
   out->var_per_px2 = cov(5, 5);
@@ -696,7 +697,7 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
     for (const WandObservation& o : obs)
       if (o.camera == c) cov += (o.px[o.n / 2] - mean) * (o.px[o.n / 2] - mean).transpose();
     cov /= k;
-    const double minor = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues()(0)));
+    const double minor = std::sqrt(MinorEigenvalueSym2(cov));
     if (minor < 5.0)
       throw Error("wand calibration: camera '" + rig->cameras[c].name +
                   "' saw the wand only along a line (spread " + std::to_string(minor) +

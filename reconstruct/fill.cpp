@@ -225,15 +225,20 @@ void PcaFill(MarkerTrajectories* m, const std::vector<Gap>& gaps, const FillOpti
   for (int it = 0; it < o.pca_iterations; ++it) {
     const Eigen::RowVectorXd mean = X.colwise().mean();
     const Eigen::MatrixXd Z = X.rowwise() - mean;
-    Eigen::BDCSVD<Eigen::MatrixXd> svd(Z, Eigen::ComputeThinU | Eigen::ComputeThinV);
-    const Eigen::VectorXd sv = svd.singularValues();
-    const double total = sv.squaredNorm();
+    // The principal directions are the eigenvectors of the 3C x 3C scatter matrix (Z's
+    // right singular vectors, its eigenvalues the squared singular values): far fewer
+    // columns than frames, so this is cheaper than an SVD of Z and as exact for the
+    // truncation. Eigenvalues come ascending; the largest are taken.
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Z.transpose() * Z);
+    const Eigen::VectorXd ev = eig.eigenvalues().cwiseMax(0.0);
+    const int n = static_cast<int>(ev.size());
+    const double total = ev.sum();
     int r = 0;
     double acc = 0;
-    while (r < sv.size() && acc < o.pca_energy * total) acc += sv[r] * sv[r], ++r;
-    r = std::max(1, std::min<int>(r, static_cast<int>(sv.size()) - 1));
-    const Eigen::MatrixXd L = svd.matrixU().leftCols(r) * sv.head(r).asDiagonal() *
-                              svd.matrixV().leftCols(r).transpose();
+    while (r < n && acc < o.pca_energy * total) acc += ev[n - 1 - r], ++r;
+    r = std::max(1, std::min(r, n - 1));
+    const Eigen::MatrixXd V = eig.eigenvectors().rightCols(r);
+    const Eigen::MatrixXd L = (Z * V) * V.transpose();
     double change = 0;
     for (int f = 0; f < F; ++f)
       for (int c = 0; c < C; ++c)
