@@ -16,9 +16,10 @@ target_compile_definitions(mocap_testing INTERFACE
 #   SERIAL: tests that must run alone (they time real network traffic): RUN_SERIAL.
 #   LONG:   long runs, labelled `long`; scripts/test.sh leaves them out unless
 #           MOCAP_LONG_TESTS=1. DISABLED_ tests named here run too.
-#   HEAVY:  accuracy runs over whole synthetic takes, labelled `heavy`; they run in the
-#           Release stage, and the sanitizer stage leaves them out (the code they run
-#           is exercised there by the shorter tests).
+#   HEAVY:  accuracy runs over whole synthetic takes or many rendered views, labelled
+#           `heavy`; they run in the Release stage, and the sanitizer stage leaves them
+#           out (the code they run is exercised there by the shorter tests: the board
+#           renderer and detectors by BoardDetect.Chessboard, for one).
 function(mocap_test_suite module)
   cmake_parse_arguments(T "" "SERIAL;LONG;HEAVY" "DEPS" ${ARGN})
   file(GLOB _src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*.cpp)
@@ -32,6 +33,9 @@ function(mocap_test_suite module)
   target_compile_options(${_name} PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-restrict)
   add_dependencies(${_name} mocap)
   mocap_precompile(${_name} <gtest/gtest.h>)
+  if(MOCAP_UNITY)
+    set_target_properties(${_name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 6)
+  endif()
 
   set(_own "")
   foreach(_kind SERIAL LONG HEAVY)
@@ -65,9 +69,10 @@ mocap_test_suite(core DEPS mocap_core mocap_ceres)
 mocap_test_suite(formats DEPS mocap_formats)
 mocap_test_suite(data-synth DEPS mocap_synth)
 mocap_test_suite(capture DEPS mocap_capture mocap_synth mocap_pipeline SERIAL FakeGigE.*)  # pipeline: the live tests
-mocap_test_suite(calibrate DEPS mocap_calibrate mocap_synth LONG WandCalibration.DISABLED_Studio8Full)
+mocap_test_suite(calibrate DEPS mocap_calibrate mocap_synth LONG WandCalibration.DISABLED_Studio8Full
+  HEAVY BoardIntrinsics.*:BoardDetect.Charuco:BoardDetect.AprilGrid:BoardDetect.FisheyeCharucoAndAprilGrid)
 mocap_test_suite(reconstruct DEPS mocap_reconstruct mocap_synth LONG RealMotionLong.* HEAVY RealMotion.*)
-mocap_test_suite(retarget DEPS mocap_retarget mocap_synth
+mocap_test_suite(retarget DEPS mocap_retarget mocap_synth LONG CmuTake.DISABLED_Trial01Full
   HEAVY Subject.RecoversBoneLengthsAndJointAnglesFromTheRangeOfMotion:CmuTake.Trial01ExcerptLabelsAndSolvesLegsAndWrists)
 mocap_test_suite(e2e DEPS mocap_pipeline)
 if(TARGET PkgConfig::HTTPLIB)

@@ -52,10 +52,10 @@ struct FileArgs {
 
 bool IsMarkerFile(const std::string& p) { return IsMarkerKind(KindOfPath(p)); }
 
-MarkerTrajectories ReadMarkers(const std::string& p) {
+MarkerTrajectories ReadEditMarkers(const std::string& p) {
   return KindOfPath(p) == FileKind::kC3d ? ReadC3d(p) : ReadTrc(p);
 }
-void WriteMarkers(const std::string& p, const MarkerTrajectories& m) {
+void WriteEditMarkers(const std::string& p, const MarkerTrajectories& m) {
   if (KindOfPath(p) == FileKind::kC3d) WriteC3d(p, m);
   else if (KindOfPath(p) == FileKind::kTrc) WriteTrc(p, m);
   else throw UsageError(p + ": marker output must be .trc or .c3d");
@@ -104,8 +104,8 @@ Runner SetupFilter(CLI::App* app) {
     }
     Validate(f, "filter");
     if (IsMarkerFile(a->in)) {
-      const MarkerTrajectories m = ReadMarkers(a->in);
-      WriteMarkers(a->out, edit::FilterMarkers(m, f));
+      const MarkerTrajectories m = ReadEditMarkers(a->in);
+      WriteEditMarkers(a->out, edit::FilterMarkers(m, f));
       rep.Add("filter", "markers", m.num_markers(), "count");
       rep.Add("filter", "frames", m.num_frames, "count");
     } else {
@@ -142,9 +142,9 @@ Runner SetupResample(CLI::App* app) {
     Validate(a->r, "resample");
     Report rep;
     if (IsMarkerFile(a->in)) {
-      const MarkerTrajectories m = ReadMarkers(a->in);
+      const MarkerTrajectories m = ReadEditMarkers(a->in);
       const MarkerTrajectories o = ResampleMarkers(m, a->fps);
-      WriteMarkers(a->out, o);
+      WriteEditMarkers(a->out, o);
       rep.Add("resample", "frames in", m.num_frames, "count");
       rep.Add("resample", "frames out", o.num_frames, "count");
     } else {

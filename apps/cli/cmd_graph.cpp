@@ -204,7 +204,7 @@ Runner SetupWalk(CLI::App* app) {
   };
 }
 
-Runner SetupInfo(CLI::App* app) {
+Runner SetupGraphInfo(CLI::App* app) {
   auto path = std::make_shared<std::string>();
   app->add_option("GRAPH", *path, "a graph file")->required();
   return [path] {
@@ -228,7 +228,7 @@ Runner SetupInfo(CLI::App* app) {
 
 const Registrar kBuild("graph", "build", "build a motion graph from clips (transitions, pruning) and save it", SetupBuild);
 const Registrar kWalk("graph", "walk", "synthesise a motion from a graph: random, or following a floor path", SetupWalk);
-const Registrar kInfo("graph", "info", "describe a motion graph file", SetupInfo);
+const Registrar kGraphInfo("graph", "info", "describe a motion graph file", SetupGraphInfo);
 
 }  // namespace
 }  // namespace mocap::cli

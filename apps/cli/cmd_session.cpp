@@ -50,7 +50,7 @@ Runner SetupExport(CLI::App* app) {
   };
 }
 
-Runner SetupInfo(CLI::App* app) {
+Runner SetupSessionInfo(CLI::App* app) {
   auto dir = std::make_shared<std::string>();
   app->add_option("SESSION", *dir, "session folder")->required();
   return [dir] {
@@ -80,7 +80,7 @@ Registrar export_png("session", "export-png",
                      "write a recorded session's frames as frames/<camera>/<index>.png",
                      SetupExport);
 Registrar info("session", "info", "what a session holds: frames per camera, layout, state",
-               SetupInfo);
+               SetupSessionInfo);
 
 }  // namespace
 }  // namespace mocap::cli

@@ -11,7 +11,7 @@
 namespace mocap::calib {
 namespace {
 
-constexpr double kCentreTolM = 0.002;    // camera centres after the floor step, vs truth
+constexpr double kFloorCentreTolM = 0.002;    // camera centres after the floor step, vs truth
 constexpr double kAngleTolDeg = 0.05;    // camera orientations
 constexpr double kFitTolMm = 1.0;        // layout fit residual at 0.1 px noise
 constexpr int kFrames = 240;             // two seconds of a static L-frame at 120 fps
@@ -34,7 +34,7 @@ Rig Displaced(const Rig& truth) {
 
 void ExpectMatchesTruth(const Rig& est, const Rig& truth) {
   for (int c = 0; c < truth.size(); ++c) {
-    EXPECT_LT((est.cameras[c].pose.CentreInWorld() - truth.cameras[c].pose.CentreInWorld()).norm(), kCentreTolM)
+    EXPECT_LT((est.cameras[c].pose.CentreInWorld() - truth.cameras[c].pose.CentreInWorld()).norm(), kFloorCentreTolM)
         << truth.cameras[c].name;
     EXPECT_LT(Rad2Deg(RotationAngle(est.cameras[c].pose.R(), truth.cameras[c].pose.R())), kAngleTolDeg);
   }
@@ -66,7 +66,7 @@ TEST(Floor, PlaneFromFloorMarkers) {
   EXPECT_LT(s.fit_rms_mm, kFitTolMm);
   // Only the floor is fixed: heights and tilt match, the rotation about Z is free.
   for (int c = 0; c < truth.size(); ++c) {
-    EXPECT_NEAR(rig.cameras[c].pose.CentreInWorld().z(), truth.cameras[c].pose.CentreInWorld().z(), kCentreTolM);
+    EXPECT_NEAR(rig.cameras[c].pose.CentreInWorld().z(), truth.cameras[c].pose.CentreInWorld().z(), kFloorCentreTolM);
   }
 }
 

@@ -27,7 +27,7 @@ namespace {
 using mocap::testing::TempDir;
 
 constexpr char kRig[] = "studio-8";  // the default studio: 8 cameras, 1280x1024
-constexpr double kFps = 60;
+constexpr double kLiveFps = 60;
 constexpr double kSeconds = 1.0;
 constexpr double kPerformanceSeconds = 10.0;  // SynthSourceOptions' default length
 constexpr uint64_t kSeed = 1;
@@ -143,14 +143,14 @@ class LiveRecording : public ::testing::Test {
     lo.label.search_seconds = 0.25;  // the rest of the take is labelled online
     lo.reorder_frames = 10000;       // unpaced cameras drift apart; wait for all of them
     lo.osc = "127.0.0.1:" + std::to_string(lo_server_thread_get_port(server_));
-    live_ = new LivePipeline(rig_, kFps, BuiltinMarkerSet(), BuiltinSkeleton(), lo);
+    live_ = new LivePipeline(rig_, kLiveFps, BuiltinMarkerSet(), BuiltinSkeleton(), lo);
     live_->on_frame = [](const LabelledFrame& f) { sent_.push_back(f); };
     RecordOptions o;
-    o.fps = kFps;
+    o.fps = kLiveFps;
     o.seconds = kSeconds;
     o.store_frames = false;  // centroids only
     o.live_threads = 2;
-    o.live_queue_frames = 8 * size_t(kFps * kSeconds);  // the whole take: nothing dropped
+    o.live_queue_frames = 8 * size_t(kLiveFps * kSeconds);  // the whole take: nothing dropped
     o.live = [](int cam, int64_t frame, const Frame& f) {
       if (cam == 0) {
         std::lock_guard<std::mutex> lock(ids_mu_);
@@ -190,7 +190,7 @@ class LiveRecording : public ::testing::Test {
 };
 
 TEST_F(LiveRecording, RecordsCentroidsOnlyAndEveryFrame) {
-  const int frames = int(std::llround(kFps * kSeconds));
+  const int frames = int(std::llround(kLiveFps * kSeconds));
   ASSERT_EQ(summary_.ended, "complete") << summary_.message;
   ASSERT_EQ(summary_.frame_count, frames);
   EXPECT_EQ(summary_.bytes, 0);  // no frame store
@@ -218,7 +218,7 @@ TEST_F(LiveRecording, LabelledMarkersMatchTheTruth) {
   synth::PerformanceOptions po;
   po.kind = "walk";
   po.seconds = kPerformanceSeconds;
-  po.fps = kFps;
+  po.fps = kLiveFps;
   po.seed = kSeed;
   const Motion motion = synth::MakePerformance(skel, po);
   const auto capsules = BuiltinCapsules();
@@ -270,7 +270,7 @@ TEST_F(LiveRecording, OscStreamFollowsTheDocumentedLayout) {
   // /mocap/labels: the marker set's labels, at the start and once a second after.
   ASSERT_FALSE(rx_->labels.empty());
   EXPECT_EQ(rx_->labels[0], ms.Labels());
-  EXPECT_EQ(int(rx_->labels.size()), int(std::ceil(double(sent_.size()) / kFps)));
+  EXPECT_EQ(int(rx_->labels.size()), int(std::ceil(double(sent_.size()) / kLiveFps)));
   // One /mocap/frame per frame, in order, with its counts; the bundle's time tag is the
   // frame's host time.
   ASSERT_EQ(rx_->frames.size(), sent_.size());

@@ -24,7 +24,7 @@ namespace fs = std::filesystem;
 using mocap::testing::TempDir;
 
 constexpr char kRig8[] = "ring:8:320x256";
-constexpr double kFps = 60;
+constexpr double kSynthFps = 60;
 
 std::vector<std::unique_ptr<CameraSource>> SynthCameras(int n, bool realtime, const char* rig = kRig8) {
   OpenOptions oo;
@@ -41,7 +41,7 @@ TEST(RecordSynth, EightCamerasRecordAndReplayBitIdentical) {
   const std::string session = d / "take";
   auto cams = SynthCameras(8, /*realtime=*/false);
   RecordOptions o;
-  o.fps = kFps;
+  o.fps = kSynthFps;
   o.seconds = 0.5;
   // The live tap sees exactly what goes to the disk queue: keep a checksum of each frame.
   std::mutex mu;
@@ -76,7 +76,7 @@ TEST(RecordSynth, EightCamerasRecordAndReplayBitIdentical) {
     so.seconds = 2;
     so.realtime = false;
     auto fresh = OpenSynthCamera(so);
-    fresh->SetFrameRate(kFps);
+    fresh->SetFrameRate(kSynthFps);
     replay->Start();
     fresh->Start();
     Frame rf, ff;

@@ -10,12 +10,12 @@
 namespace mocap::capture {
 namespace {
 
-constexpr double kFps = 100.0;
-constexpr uint64_t kPeriodNs = 10000000;  // 1 / kFps
+constexpr double kSyncFps = 100.0;
+constexpr uint64_t kPeriodNs = 10000000;  // 1 / kSyncFps
 constexpr uint64_t kT0 = 1000000000000ull;
 
 TEST(FrameMatcher, JitteredFramesLandOnTheirIndex) {
-  FrameMatcher m(2, kFps, 0.25 / kFps);
+  FrameMatcher m(2, kSyncFps, 0.25 / kSyncFps);
   std::mt19937 rng(3);
   std::uniform_int_distribution<int> jitter(-1000000, 1000000);  // +-1 ms
   for (int k = 0; k < 200; ++k) {
@@ -33,7 +33,7 @@ TEST(FrameMatcher, FrameReachingTheHostLateKeepsItsIndexByTheDeviceClock) {
   // clock alone frame 5 would take index 6 and frame 6 would be a duplicate (one frame
   // missing, one dropped); the camera's timestamps say each is one period after the last.
   constexpr uint64_t kLateNs = 6 * kPeriodNs / 10;
-  FrameMatcher m(1, kFps, 0.25 / kFps);
+  FrameMatcher m(1, kSyncFps, 0.25 / kSyncFps);
   m.SetStart(kT0);
   for (int k = 0; k < 10; ++k) {
     const uint64_t device = 5000 + uint64_t(k) * kPeriodNs;
@@ -45,7 +45,7 @@ TEST(FrameMatcher, FrameReachingTheHostLateKeepsItsIndexByTheDeviceClock) {
   // A real gap in the camera's clock is still a gap.
   EXPECT_EQ(m.Assign(0, kT0 + 12 * kPeriodNs, 5000 + 12 * kPeriodNs).frame, 12);
   // Without device timestamps the host clock decides, as before.
-  FrameMatcher h(1, kFps, 0.25 / kFps);
+  FrameMatcher h(1, kSyncFps, 0.25 / kSyncFps);
   h.SetStart(kT0);
   EXPECT_EQ(h.Assign(0, kT0).frame, 0);
   EXPECT_EQ(h.Assign(0, kT0 + kPeriodNs + kLateNs).frame, 2);
@@ -54,18 +54,18 @@ TEST(FrameMatcher, FrameReachingTheHostLateKeepsItsIndexByTheDeviceClock) {
 TEST(FrameMatcher, DeviceClockFarFromTheHostIsNotFollowed) {
   // A camera clock that disagrees with the host by more than kMaxHostLagS (here one
   // that ticks at half speed) is overruled by the host clock.
-  FrameMatcher m(1, kFps, 0.25 / kFps);
+  FrameMatcher m(1, kSyncFps, 0.25 / kSyncFps);
   m.SetStart(kT0);
   int64_t last = 0;
   for (int k = 0; k < 100; ++k) {
     const auto r = m.Assign(0, kT0 + uint64_t(k) * kPeriodNs, 1 + uint64_t(k) * kPeriodNs * 2);
     last = r.frame;
   }
-  EXPECT_NEAR(double(last), 99.0, FrameMatcher::kMaxHostLagS * kFps + 1);
+  EXPECT_NEAR(double(last), 99.0, FrameMatcher::kMaxHostLagS * kSyncFps + 1);
 }
 
 TEST(FrameMatcher, GapsDuplicatesAndOutOfSyncAreTold) {
-  FrameMatcher m(2, kFps, 0.25 / kFps);
+  FrameMatcher m(2, kSyncFps, 0.25 / kSyncFps);
   m.SetStart(kT0);
   EXPECT_EQ(m.Assign(0, kT0).frame, 0);
   EXPECT_EQ(m.Assign(0, kT0 + kPeriodNs).frame, 1);
@@ -85,7 +85,7 @@ TEST(FrameMatcher, GapsDuplicatesAndOutOfSyncAreTold) {
 TEST(FrameMatcher, CameraHalfAPeriodOutOfPhaseDoesNotAlternate) {
   // Jitter around a phase of exactly half a period would make plain rounding flip
   // between two indices; placing each frame after the camera's previous one does not.
-  FrameMatcher m(2, kFps, 0.6 / kFps);
+  FrameMatcher m(2, kSyncFps, 0.6 / kSyncFps);
   m.SetStart(kT0);
   std::mt19937 rng(5);
   std::uniform_int_distribution<int> jitter(-300000, 300000);

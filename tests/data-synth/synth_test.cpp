@@ -54,7 +54,7 @@ TEST(Performer, WalkStandsOnTheFloorAndMoves) {
   ASSERT_EQ(m.num_frames, 360);
   const MarkerSet ms = BuiltinMarkerSet();
   double travelled = 0;
-  Eigen::Vector3d prev;
+  Eigen::Vector3d prev = Eigen::Vector3d::Zero();
   for (int f = 0; f < m.num_frames; ++f) {
     std::vector<Eigen::Isometry3d> T;
     s.ForwardKinematics(m.frame(f), &T);
@@ -184,7 +184,9 @@ TEST(SynthSession, TruthRoundTrip) {
     for (int c = 0; c < t.rig.size(); ++c)
       for (int k = 0; k < 41; ++k) {
         EXPECT_EQ(r.views[f][c][k].visible(), t.views[f][c][k].visible());
-        if (t.views[f][c][k].in_front) EXPECT_LT((r.views[f][c][k].px - t.views[f][c][k].px).norm(), 1e-5);
+        if (t.views[f][c][k].in_front) {
+          EXPECT_LT((r.views[f][c][k].px - t.views[f][c][k].px).norm(), 1e-5);
+        }
       }
   // The motion read back drives the skeleton to the same marker positions.
   const MarkerTrajectories again = MarkerTrajectoriesOf(r.skeleton, r.markerset, r.motion);

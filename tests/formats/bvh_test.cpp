@@ -21,7 +21,7 @@ std::map<std::string, Eigen::Vector3d> WorldPositions(const BvhFile& f, int fram
   for (size_t j = 0; j < w.size(); ++j) out[f.skeleton.joints[j].name] = w[j].translation();
   return out;
 }
-double MaxDiff(const BvhFile& a, const BvhFile& b) {
+double MaxBvhDiff(const BvhFile& a, const BvhFile& b) {
   double d = 0;
   for (int f = 0; f < a.motion.num_frames; ++f) {
     auto pa = WorldPositions(a, f), pb = WorldPositions(b, f);
@@ -78,12 +78,14 @@ TEST(Bvh, WritingInEveryOrderKeepsWorldPositions) {
     w.order = EulerOrder(o);
     w.precision = 17;
     const BvhFile g = ParseBvh(BvhToString(f.skeleton, f.motion, w), "out.bvh");
-    EXPECT_LE(MaxDiff(f, g), kSamePosition);
+    EXPECT_LE(MaxBvhDiff(f, g), kSamePosition);
     for (const Joint& j : g.skeleton.joints) {
       std::string rots;
       for (Channel c : j.channels)
         if (IsRotation(c)) rots += char('X' + ChannelAxis(c));
-      if (!rots.empty()) EXPECT_EQ(rots, EulerOrderName(EulerOrder(o)));
+      if (!rots.empty()) {
+        EXPECT_EQ(rots, EulerOrderName(EulerOrder(o)));
+      }
     }
   }
 }
@@ -110,7 +112,7 @@ TEST(Bvh, WriterDoesNotNeedDepthFirstOrder) {
   for (size_t i = 0; i < m.values.size(); ++i) m.values[i] = 0.1 * double(i % 7) - 0.2;
   const BvhFile g = ParseBvh(BvhToString(s, m), "x.bvh");
   const BvhFile f{s, m};
-  EXPECT_LE(MaxDiff(f, g), kPrintedPosition);
+  EXPECT_LE(MaxBvhDiff(f, g), kPrintedPosition);
   EXPECT_EQ(g.skeleton.joints[1].name, "A");
   EXPECT_EQ(g.skeleton.joints[2].name, "A2");
 }
@@ -132,7 +134,7 @@ TEST(Bvh, CmuFilesReadAndRoundTrip) {
   EXPECT_GT(s.motion.num_frames, 0);
 }
 
-void ExpectLineError(const std::string& text, const std::string& where) {
+void ExpectBvhLineError(const std::string& text, const std::string& where) {
   try {
     (void)ParseBvh(text, "bad.bvh");
     FAIL() << "no error, expected " << where;
@@ -144,17 +146,17 @@ void ExpectLineError(const std::string& text, const std::string& where) {
 TEST(Bvh, BadInputNamesTheLine) {
   const std::string head =
       "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 3 Xrotation Yrotation Zrotation\nEnd Site\n{\nOFFSET 0 1 0\n}\n}\n";
-  ExpectLineError(head + "MOTION\nFrames: 2\nFrame Time: 0.1\n1.00000 2.00000 3.00000\n", "bad.bvh:14:");  // truncated
-  ExpectLineError(head + "MOTION\nFrames: 1\nFrame Time: 0.1\n1 2 3 4\n", "bad.bvh:14:");     // too many
-  ExpectLineError(head + "MOTION\nFrames: 1\nFrame Time: 0.1\n1 nan 3\n", "bad.bvh:14:");     // NaN
-  ExpectLineError(head + "MOTION\nFrames: 1\nFrame Time: 0.1\n1 inf 3\n", "bad.bvh:14:");     // inf
-  ExpectLineError(head + "MOTION\nFrames: 99999999\nFrame Time: 0.1\n1 2 3\n", "bad.bvh:12:");  // absurd
-  ExpectLineError(head + "MOTION\nFrames: 1\nFrame Time: -1\n1 2 3\n", "bad.bvh:13:");
-  ExpectLineError("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Wrotation\n}\n", "bad.bvh:5:");
-  ExpectLineError("HIERARCHY\nROOT a\n{\nOFFSET 0 0\n", "bad.bvh:4:");
-  ExpectLineError("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 7 Xrotation\n", "bad.bvh:5:");
-  ExpectLineError("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\n", "bad.bvh:4:");  // ends inside a joint
-  ExpectLineError(std::string("HIERARCHY\n") + std::string(5000, '{'), "bad.bvh:");
+  ExpectBvhLineError(head + "MOTION\nFrames: 2\nFrame Time: 0.1\n1.00000 2.00000 3.00000\n", "bad.bvh:14:");  // truncated
+  ExpectBvhLineError(head + "MOTION\nFrames: 1\nFrame Time: 0.1\n1 2 3 4\n", "bad.bvh:14:");     // too many
+  ExpectBvhLineError(head + "MOTION\nFrames: 1\nFrame Time: 0.1\n1 nan 3\n", "bad.bvh:14:");     // NaN
+  ExpectBvhLineError(head + "MOTION\nFrames: 1\nFrame Time: 0.1\n1 inf 3\n", "bad.bvh:14:");     // inf
+  ExpectBvhLineError(head + "MOTION\nFrames: 99999999\nFrame Time: 0.1\n1 2 3\n", "bad.bvh:12:");  // absurd
+  ExpectBvhLineError(head + "MOTION\nFrames: 1\nFrame Time: -1\n1 2 3\n", "bad.bvh:13:");
+  ExpectBvhLineError("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Wrotation\n}\n", "bad.bvh:5:");
+  ExpectBvhLineError("HIERARCHY\nROOT a\n{\nOFFSET 0 0\n", "bad.bvh:4:");
+  ExpectBvhLineError("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 7 Xrotation\n", "bad.bvh:5:");
+  ExpectBvhLineError("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\n", "bad.bvh:4:");  // ends inside a joint
+  ExpectBvhLineError(std::string("HIERARCHY\n") + std::string(5000, '{'), "bad.bvh:");
 }
 
 }  // namespace

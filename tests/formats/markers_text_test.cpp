@@ -15,7 +15,7 @@ namespace {
 
 constexpr double kPrinted5 = 6e-9;  // metres: 5 decimals of millimetres, half a step plus rounding
 
-MarkerTrajectories Synthetic() {
+MarkerTrajectories SyntheticTrc() {
   MarkerTrajectories m;
   m.fps = 100;
   m.Resize(50, {"Male:LFWT", "RFWT", "with space"});
@@ -54,7 +54,7 @@ TEST(Trc, PublicSamplesRead) {
 }
 
 TEST(Trc, RoundTripIsLosslessToPrintPrecision) {
-  const MarkerTrajectories m = Synthetic();
+  const MarkerTrajectories m = SyntheticTrc();
   const MarkerTrajectories r = ParseTrc(TrcToString(m, "x.trc"), "x.trc");
   EXPECT_EQ(r.labels, m.labels);
   EXPECT_LE(MaxDiff(m, r), kPrinted5);
@@ -68,7 +68,7 @@ TEST(Trc, RoundTripIsLosslessToPrintPrecision) {
 }
 
 TEST(Trc, WriterEmitsWhatOpenSimReads) {
-  const std::string t = TrcToString(Synthetic(), "x.trc");
+  const std::string t = TrcToString(SyntheticTrc(), "x.trc");
   EXPECT_EQ(t.rfind("PathFileType\t4\t(X/Y/Z)\tx.trc\n", 0), 0u);
   EXPECT_NE(t.find("DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n"),
             std::string::npos);
@@ -101,7 +101,7 @@ TEST(Trc, BadInputNamesTheLine) {
 }
 
 TEST(MarkersCsv, RoundTripAndLayout) {
-  const MarkerTrajectories m = Synthetic();
+  const MarkerTrajectories m = SyntheticTrc();
   const std::string t = MarkersCsvToString(m);
   EXPECT_EQ(t.substr(0, t.find('\n')),
             "frame,time_s,Male:LFWT_x_mm,Male:LFWT_y_mm,Male:LFWT_z_mm,RFWT_x_mm,RFWT_y_mm,RFWT_z_mm,"
@@ -120,7 +120,7 @@ TEST(MarkersCsv, RoundTripAndLayout) {
 }
 
 TEST(Resample, MarkersKeepTheirPathAndGaps) {
-  const MarkerTrajectories m = Synthetic();
+  const MarkerTrajectories m = SyntheticTrc();
   const MarkerTrajectories up = ResampleMarkers(m, 200);
   EXPECT_EQ(up.num_frames, 99);
   EXPECT_DOUBLE_EQ(up.fps, 200);

@@ -42,12 +42,6 @@ std::string WriteWalk(const testing::TempDir& dir, const std::string& name, uint
   return p;
 }
 
-std::string MotionText(const std::string& path) {
-  std::ifstream f(path);
-  std::string t((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  return t.substr(t.find("MOTION"));
-}
-
 TEST(EditCli, IdentityOperationsReturnTheMotionUnchanged) {
   testing::TempDir dir("edit-cli");
   const std::string in = WriteWalk(dir, "walk.bvh", 1, 1.5);

@@ -182,7 +182,9 @@ TEST(EditResample, ThereAndBackWithinATenthOfADegree) {
     ASSERT_EQ(back.num_frames, m.num_frames - 1);  // 4 s at 120 Hz: frames 0..479 cover 3.99 s
     // The default (cubic) is held to the figure; plain slerp (linear) is reported in
     // docs/editing.md (0.14 deg here).
-    if (interp == "cubic") EXPECT_LT(Rad2Deg(MaxRotationDiff(s, m, back)), kRoundTripDeg);
+    if (interp == "cubic") {
+      EXPECT_LT(Rad2Deg(MaxRotationDiff(s, m, back)), kRoundTripDeg);
+    }
     // Upsampling by an integer factor and back lands on the input frames exactly.
     const Motion up = ResampleMotionTo(s, m, 240.0, o);
     EXPECT_LT(MaxRotationDiff(s, m, ResampleMotionTo(s, up, 120.0, o)), kExact) << interp;

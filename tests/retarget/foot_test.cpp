@@ -12,7 +12,7 @@
 namespace mocap {
 namespace {
 
-constexpr double kNoiseM = 0.0005;
+constexpr double kFootNoiseM = 0.0005;
 constexpr double kSkateReduction = 5.0;  // issue goal: at least 5x lower after locking
 constexpr double kMaxAngleChangeDeg = 15.0;  // locking bends legs, never wildly (measured 12)
 
@@ -24,7 +24,7 @@ TEST(Feet, LockingRemovesSkateAndKeepsFeetAboveTheFloor) {
   const Motion truth = synth::MakePerformance(s, po);
   MarkerTrajectories m = synth::MarkerTrajectoriesOf(s, ms, truth);
   std::mt19937 rng(51);
-  std::normal_distribution<double> g(0, kNoiseM);
+  std::normal_distribution<double> g(0, kFootNoiseM);
   for (auto& p : m.points) p += Eigen::Vector3d(g(rng), g(rng), g(rng));
   const Motion solved = SolveIK(s, ms, m, IKOptions{}, nullptr);
 

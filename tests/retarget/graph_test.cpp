@@ -31,9 +31,9 @@ constexpr double kDistanceTolM2 = 1e-6;
 constexpr double kPathMeanM = 0.10;           // path following: mean root distance to the path
 constexpr double kMaxJumpDeg = 5.0;           // per frame, at any transition (raw or discontinuity)
 constexpr double kSkateMarginMps = 0.02;      // planted feet at transitions vs in the clips
-constexpr double kCmuUnitsPerMetre = 1.0 / (0.0254 / 0.45);
+constexpr double kGraphCmuUnitsPerMetre = 1.0 / (0.0254 / 0.45);
 
-Motion Walk(double seconds, uint64_t seed, double radius) {
+Motion GraphWalkClip(double seconds, uint64_t seed, double radius) {
   synth::PerformanceOptions o;
   o.seconds = seconds;
   o.tpose_seconds = 0;
@@ -46,13 +46,13 @@ Motion Walk(double seconds, uint64_t seed, double radius) {
 std::vector<Motion> WalkLibrary(double seconds) {
   std::vector<Motion> clips;
   const double radii[] = {1.5, 2.5, 4.0, 8.0, 25.0};
-  for (int i = 0; i < 5; ++i) clips.push_back(Walk(seconds, 10 + i, radii[i]));
+  for (int i = 0; i < 5; ++i) clips.push_back(GraphWalkClip(seconds, 10 + i, radii[i]));
   return clips;
 }
 
 TEST(GraphDistance, TiledMatchesPerPairClosedForm) {
   const Skeleton s = BuiltinSkeleton();
-  const std::vector<Motion> clips = {Walk(1.5, 1, 1.2), Walk(1.0, 2, 3.0)};
+  const std::vector<Motion> clips = {GraphWalkClip(1.5, 1, 1.2), GraphWalkClip(1.0, 2, 3.0)};
   const PointClouds pc = MakePointClouds(s, clips);
   DistanceOptions o;
   o.window = 20;
@@ -78,7 +78,7 @@ TEST(GraphDistance, TiledMatchesPerPairClosedForm) {
 
 TEST(GraphDistance, AlignmentRecoversAKnownFloorMotion) {
   const Skeleton s = BuiltinSkeleton();
-  const Motion a = Walk(1.0, 3, 2.0);
+  const Motion a = GraphWalkClip(1.0, 3, 2.0);
   Motion b = a;
   const edit::RootChannels root = edit::FindRoot(s);
   const edit::FloorTransform moved{0.7, Eigen::Vector2d(3.0, -1.0)};
@@ -139,7 +139,7 @@ TEST(GraphBuild, SyntheticWalksFindTransitionsAndPrune) {
 
 TEST(GraphBuild, FileRoundTrip) {
   const Skeleton s = BuiltinSkeleton();
-  const MotionGraph g = BuildMotionGraph(s, {Walk(3.0, 1, 2.0), Walk(3.0, 2, 3.0)}, {"a", "b"}, GraphOptions{});
+  const MotionGraph g = BuildMotionGraph(s, {GraphWalkClip(3.0, 1, 2.0), GraphWalkClip(3.0, 2, 3.0)}, {"a", "b"}, GraphOptions{});
   ::mocap::testing::TempDir dir("graph");
   SaveMotionGraph(dir / "g.json", g);
   const MotionGraph h = LoadMotionGraph(dir / "g.json");
@@ -178,7 +178,7 @@ void ExpectTransitionsIn(const Skeleton& s, const Motion& m, const std::string& 
 TEST(GraphBuild, CmuClips) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   BvhOptions b;
-  b.file_units_per_metre = kCmuUnitsPerMetre;
+  b.file_units_per_metre = kGraphCmuUnitsPerMetre;
   const BvhFile f = ReadBvh(data + "/cmu/01_01.bvh", b);
   ExpectTransitionsIn(f.skeleton, f.motion, "01_01.bvh", 0.05);
   const BvhFile sine = ReadBvh(data + "/cmu/sinusoidal.bvh");

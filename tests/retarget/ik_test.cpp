@@ -14,11 +14,11 @@ namespace mocap {
 namespace {
 
 constexpr double kExactAngleDeg = 0.05;  // RMS, noise-free markers
-constexpr double kNoiseM = 0.0005;       // 0.5 mm marker noise
+constexpr double kIkNoiseM = 0.0005;       // 0.5 mm marker noise
 
 using testing::AngleRmsDeg;
 
-Motion Walk(double seconds) {
+Motion IkWalk(double seconds) {
   synth::PerformanceOptions o;
   o.seconds = seconds;
   return synth::MakePerformance(BuiltinSkeleton(), o);
@@ -27,7 +27,7 @@ Motion Walk(double seconds) {
 TEST(IK, ExactMarkersGiveTheTrueAngles) {
   const Skeleton s = BuiltinSkeleton();
   const MarkerSet ms = BuiltinMarkerSet();
-  const Motion truth = Walk(1.5);
+  const Motion truth = IkWalk(1.5);
   const MarkerTrajectories m = synth::MarkerTrajectoriesOf(s, ms, truth);
   IKSummary sum;
   const Motion got = SolveIK(s, ms, m, IKOptions{}, &sum);
@@ -39,10 +39,10 @@ TEST(IK, ExactMarkersGiveTheTrueAngles) {
 TEST(IK, NoisyAndMissingMarkers) {
   const Skeleton s = BuiltinSkeleton();
   const MarkerSet ms = BuiltinMarkerSet();
-  const Motion truth = Walk(1.0);
+  const Motion truth = IkWalk(1.0);
   MarkerTrajectories m = synth::MarkerTrajectoriesOf(s, ms, truth);
   std::mt19937 rng(5);
-  std::normal_distribution<double> g(0, kNoiseM);
+  std::normal_distribution<double> g(0, kIkNoiseM);
   std::uniform_real_distribution<double> u(0, 1);
   for (int f = 0; f < m.num_frames; ++f)
     for (int k = 0; k < m.num_markers(); ++k) {
@@ -55,7 +55,7 @@ TEST(IK, NoisyAndMissingMarkers) {
   IKSummary sum;
   const Motion got = SolveIK(s, ms, m, IKOptions{}, &sum);
   // A fit of 46 channels to ~117 coordinates per frame leaves a residual below the noise.
-  EXPECT_LT(sum.rms_residual_m, kNoiseM * std::sqrt(3.0));
+  EXPECT_LT(sum.rms_residual_m, kIkNoiseM * std::sqrt(3.0));
   EXPECT_LT(AngleRmsDeg(s, truth, got), 1.0);
 }
 

@@ -14,7 +14,7 @@ namespace mocap {
 namespace {
 
 constexpr double kSlidePerPlantM = 0.005;  // issue goal: skate under 5 mm per plant
-constexpr double kAngleGoalDeg = 5.0;      // issue goal: within 5 deg RMS of the source
+constexpr double kRetargetAngleGoalDeg = 5.0;      // issue goal: within 5 deg RMS of the source
 
 Skeleton LongLegsShortArms() {
   Skeleton s = BuiltinSkeleton();
@@ -61,7 +61,7 @@ TEST(Retarget, LongerLegsShorterArmsKeepFeetPlantedAndAngles) {
     }
   const double rms = Rad2Deg(std::sqrt(sq / n));
   std::printf("joint angles vs source: %.2f deg RMS\n", rms);
-  EXPECT_LT(rms, kAngleGoalDeg);
+  EXPECT_LT(rms, kRetargetAngleGoalDeg);
 }
 
 TEST(Retarget, SameSkeletonIsTheIdentityWithoutLocking) {
