@@ -10,6 +10,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <string>
@@ -76,6 +77,41 @@ inline bool WaitExit(pid_t pid, double timeout_s, int* status) {
   }
   return false;
 }
+
+// Measures how late this host wakes a sleeping thread while it runs: a thread sleeps
+// 2 ms at a time and keeps the largest overshoot. The fake cameras, the recorder and this
+// probe are all user processes on the same host, so when the host is too loaded to wake
+// the probe on time it is too loaded to hold a real-time stream too, and timing figures
+// measured then say nothing about the recorder.
+class HostLatencyProbe {
+ public:
+  HostLatencyProbe() : thread_([this] { Run(); }) {}
+  ~HostLatencyProbe() { Stop(); }
+  HostLatencyProbe(const HostLatencyProbe&) = delete;
+  HostLatencyProbe& operator=(const HostLatencyProbe&) = delete;
+
+  // Stops the probe; the largest wake-up delay seen, in seconds.
+  double Stop() {
+    stop_.store(true);
+    if (thread_.joinable()) thread_.join();
+    return max_late_s_;
+  }
+
+ private:
+  void Run() {
+    using clock = std::chrono::steady_clock;
+    constexpr auto kNap = std::chrono::milliseconds(2);
+    while (!stop_.load()) {
+      const auto t0 = clock::now();
+      std::this_thread::sleep_for(kNap);
+      const double late = std::chrono::duration<double>(clock::now() - t0 - kNap).count();
+      if (late > max_late_s_) max_late_s_ = late;
+    }
+  }
+  std::atomic<bool> stop_{false};
+  double max_late_s_ = 0;  // written by the probe thread, read after join
+  std::thread thread_;
+};
 
 // A private network namespace with lo up and 127.0.0.1 + 127.0.0.2, and fake GigE
 // Vision cameras in it. `Skip()` says why it cannot be set up (not root, no `ip`, no
