@@ -36,7 +36,7 @@ Runner SetupDemo(CLI::App* app) {
   app->add_option("--dropout", a->o.dropout, "fraction of marker views hidden at random per camera and frame")
       ->capture_default_str();
   app->add_option("--max-elongation", a->o.detect.max_elongation,
-                  "drop blobs more elongated than this (second-moment ratio; 0: keep all)")
+                  "split (touching markers) or drop blobs more elongated than this (second-moment ratio; 0: keep all)")
       ->capture_default_str();
   app->add_option("--outlier-px", a->o.reconstruct.correspond.outlier_px,
                   "drop a ray this far from the point of the others (pixels; 0: never)")

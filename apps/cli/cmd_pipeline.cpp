@@ -31,7 +31,7 @@ void AddDetectOptions(CLI::App* app, DetectOptions* o) {
   app->add_option("--min-area", o->min_area, "smallest blob, pixels")->capture_default_str();
   app->add_option("--max-area", o->max_area, "largest blob, pixels")->capture_default_str();
   app->add_option("--max-elongation", o->max_elongation,
-                  "drop blobs more elongated than this (second-moment ratio; 0: keep all)")
+                  "split (touching markers) or drop blobs more elongated than this (second-moment ratio; 0: keep all)")
       ->capture_default_str();
 }
 

@@ -1,8 +1,10 @@
-// Detection: centroids of rendered markers against the true projections, 16-bit
-// frames, and frames that hold nothing or only glare.
+// Detection: centroids of rendered markers against the true projections, touching
+// markers split and overlapping ones dropped, 16-bit frames, and frames that hold
+// nothing or only glare.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "data-synth/render.h"
 #include "data-synth/rig.h"
@@ -108,11 +110,127 @@ TEST(Detect, DiagonalPixelsJoinOneBlob) {
   EXPECT_TRUE(found);
 }
 
+// Two markers side by side at `separation_m`, `depth_m` in front of the studio camera
+// (along its optical axis, turned by `angle` about it), rendered with sensor noise.
+struct Pair {
+  Scene s;
+  std::vector<Centroid> c;
+  DetectStats st;
+};
+
+Pair RenderPair(double separation_m, double depth_m, double angle, uint64_t seed,
+                const DetectOptions& o = {}) {
+  Pair p;
+  const Camera& cam = p.s.cam;
+  const Eigen::Matrix3d Rwc = cam.pose.R().transpose();
+  const Eigen::Vector3d centre = cam.pose.CentreInWorld() + depth_m * Rwc.col(2);
+  const Eigen::Vector3d side = std::cos(angle) * Rwc.col(0) + std::sin(angle) * Rwc.col(1);
+  p.s.pts = {centre - 0.5 * separation_m * side, centre + 0.5 * separation_m * side};
+  synth::RenderOptions r;
+  r.seed = seed;
+  p.s.views = synth::ViewMarkers(cam, p.s.pts, {}, r);
+  p.s.img = synth::RenderFrame(cam, p.s.pts, p.s.views, r, 0, 0);
+  p.c = DetectMarkers(p.s.img, o, &p.st);
+  return p;
+}
+
+// Distance from the true pixel of marker k to the nearest detection.
+double NearestPx(const Pair& p, int k) {
+  double best = 1e9;
+  for (const auto& d : p.c) best = std::min(best, std::hypot(d.x - p.s.views[k].px.x(), d.y - p.s.views[k].px.y()));
+  return best;
+}
+
+// Two 14 mm markers at decreasing separation, turned through eight directions in the
+// image. Touching images (closer than the sum of the radii plus a pixel, so the truth
+// calls them merged) are fitted by two discs and split; overlapping ones (one partly
+// hiding the other) are dropped, never reported as one centroid between the two.
+// Tolerances from what `Detect.TouchingMarkersAreSplitAtTheirCentres` prints: split
+// centroids 0.006-0.024 px RMS per separation at 4.5 m and 0.011-0.014 px at 6 m, worst
+// single centroid 0.086 px (17 mm at 4.5 m, where the valley between the two is shallow).
+constexpr double kSplitCentroidRmsPx = 0.05;
+constexpr double kSplitCentroidMaxPx = 0.15;
+constexpr int kDirections = 8;
+
+struct SplitFigures {
+  int trials = 0, split = 0, dropped = 0, two = 0;
+  double rms = 0, max = 0;
+};
+
+SplitFigures MeasurePairs(double separation_m, double depth_m) {
+  SplitFigures f;
+  double sq = 0;
+  int n = 0;
+  for (int t = 0; t < kDirections; ++t) {
+    const Pair p = RenderPair(separation_m, depth_m, 0.37 * t, 100 + t);
+    ++f.trials;
+    f.split += p.st.split;
+    f.dropped += p.st.rejected_shape;
+    if (p.c.size() != 2) continue;
+    ++f.two;
+    for (int k = 0; k < 2; ++k) {
+      const double e = NearestPx(p, k);
+      sq += e * e;
+      f.max = std::max(f.max, e);
+      ++n;
+    }
+  }
+  f.rms = n ? std::sqrt(sq / n) : 0;
+  return f;
+}
+
+TEST(Detect, TouchingMarkersAreSplitAtTheirCentres) {
+  // At 4.5 m (disc radius 1.56 px) 17 mm is 3.8 px, 13 mm 2.9 px; at 6 m (1.17 px, blobs
+  // of under 12 pixels) 16 mm is 2.7 px, 13 mm 2.2 px.
+  for (const auto& [depth, separations] :
+       {std::pair<double, std::vector<double>>{4.5, {0.017, 0.016, 0.015, 0.014, 0.013}},
+        {6.0, {0.016, 0.015, 0.014}}}) {
+    for (double sep : separations) {
+      SCOPED_TRACE(::testing::Message() << "depth " << depth << " m, separation " << 1000 * sep << " mm");
+      const Pair p = RenderPair(sep, depth, 0, 1);
+      ASSERT_TRUE(p.s.views[0].merged && p.s.views[1].merged);  // the truth calls them merged
+      const SplitFigures f = MeasurePairs(sep, depth);
+      std::printf("depth %.1f m, %4.1f mm (%.2f px): split %d/%d, two centroids %d/%d, RMS %.4f px, max %.4f px\n",
+                  depth, 1000 * sep, (p.s.views[0].px - p.s.views[1].px).norm(), f.split, f.trials, f.two,
+                  f.trials, f.rms, f.max);
+      EXPECT_EQ(f.two, f.trials);          // both markers found every time
+      EXPECT_GE(2 * f.split, f.trials);    // mostly by splitting one blob (else two blobs)
+      EXPECT_LT(f.rms, kSplitCentroidRmsPx);
+      EXPECT_LT(f.max, kSplitCentroidMaxPx);
+    }
+  }
+}
+
+TEST(Detect, OverlappingMarkersAreDroppedNotAveraged) {
+  // 12 mm at 4.5 m is 2.7 px between centres for radii of 1.56 px: the discs overlap and
+  // the farther one's centre is uncertain. Whatever is reported must be a true centre.
+  for (double sep : {0.012, 0.011, 0.010, 0.008}) {
+    SCOPED_TRACE(::testing::Message() << "separation " << 1000 * sep << " mm");
+    for (int t = 0; t < kDirections; ++t) {
+      const Pair p = RenderPair(sep, 4.5, 0.37 * t, 100 + t);
+      EXPECT_EQ(p.st.split, 0);
+      EXPECT_EQ(p.st.rejected_shape, 1);
+      EXPECT_TRUE(p.c.empty());
+    }
+  }
+}
+
+TEST(Detect, LoneMarkersAreNotSplit) {
+  const Scene s = MakeScene(50, 3);
+  DetectStats st;
+  DetectMarkers(s.img, DetectOptions{}, &st);
+  EXPECT_EQ(st.split, 0);
+  EXPECT_EQ(st.rejected_shape, 0);
+}
+
 TEST(Detect, OptionsValidate) {
   DetectOptions o;
   std::string e;
   EXPECT_TRUE(o.IsValid(&e));
   o.min_area = 0;
+  EXPECT_FALSE(o.IsValid(&e));
+  o = DetectOptions{};
+  o.split_max_rms = 0;
   EXPECT_FALSE(o.IsValid(&e));
 }
 

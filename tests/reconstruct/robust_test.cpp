@@ -1,7 +1,8 @@
-// Robustness of detection and triangulation: blobs of touching markers are dropped by
-// shape, a ray with a biased centroid is rejected by the leave-one-out test, static
-// spots (reflections) are masked, and bad input (missing cameras, empty or white
-// frames, frames of different sizes) gives a result for what can be computed.
+// Robustness of detection and triangulation: blobs of overlapping markers are dropped by
+// shape (touching ones are split, see detect_test.cpp), a ray with a biased centroid is
+// rejected by the leave-one-out test, static spots (reflections) are masked, and bad
+// input (missing cameras, empty or white frames, frames of different sizes) gives a
+// result for what can be computed.
 #include <gtest/gtest.h>
 
 #include <cmath>
