@@ -66,10 +66,23 @@ struct ReconstructSummary {
 
 using ProgressFn = std::function<void(long done, long total)>;
 
-// Per-frame 3D points from 2D centroids (parallel over frames).
+// Per-frame 3D points from 2D centroids (FrameMatcher). Frames are matched in runs of
+// kMatchRunFrames, the runs in parallel on `threads` threads (0: one per core), each run
+// frame after frame: its first frame all-pairs, every later one seeded from the
+// predictions of a tracker over the run's frames so far (CorrespondOptions::seed).
+// The result does not depend on the number of threads.
+constexpr int kMatchRunFrames = 1024;  // 8.5 s at 120 fps
 std::vector<std::vector<Point3D>> TriangulateFrames(const Rig& rig, const Detections& det,
                                                     const CorrespondOptions& opt, int threads,
                                                     const ProgressFn& progress = {});
+
+// TriangulateFrames followed by TrackPoints, without keeping the frames' points unless
+// `points` is given: a take of one run is tracked by the tracker that seeds it.
+// `seconds_track` (if given) receives the time spent tracking.
+std::vector<Track> TriangulateAndTrack(const Rig& rig, const Detections& det, const CorrespondOptions& copt,
+                                       const TrackOptions& topt, int threads,
+                                       std::vector<std::vector<Point3D>>* points = nullptr,
+                                       const ProgressFn& progress = {}, double* seconds_track = nullptr);
 
 MarkerTrajectories Reconstruct(const Rig& rig, const Detections& det, double fps, const MarkerSet& ms,
                                const Skeleton& skel, const ReconstructOptions& opt,

@@ -24,72 +24,79 @@ int Track::samples() const {
   return n;
 }
 
-namespace {
-struct Active {
-  int track;
-  int last;  // last frame seen
-  Eigen::Vector3d p, v;
-  bool has_v = false;
-};
-}  // namespace
+PointTracker::PointTracker(const TrackOptions& o) : opt_(o) {}
+
+void PointTracker::Add(int f, const std::vector<Point3D>& pts) {
+  last_frame_ = f;
+  cands_.clear();
+  for (size_t a = 0; a < active_.size(); ++a) {
+    const Active& A = active_[a];
+    const Eigen::Vector3d pred = A.has_v ? Eigen::Vector3d(A.p + A.v * (f - A.last)) : A.p;
+    const double gate = opt_.gate * (1.0 + 0.5 * (f - A.last - 1));
+    for (size_t p = 0; p < pts.size(); ++p) {
+      const double d2 = (pts[p].position - pred).squaredNorm();
+      if (d2 > gate * gate * (1 + 1e-12)) continue;  // most pairs: no square root
+      const double d = std::sqrt(d2);
+      if (d < gate) cands_.push_back({d, static_cast<int>(a), static_cast<int>(p)});
+    }
+  }
+  std::sort(cands_.begin(), cands_.end(), [](const Cand& x, const Cand& y) { return x.d < y.d; });
+  a_used_.assign(active_.size(), 0);
+  p_used_.assign(pts.size(), 0);
+  for (const Cand& c : cands_) {
+    if (a_used_[c.a] || p_used_[c.p]) continue;
+    a_used_[c.a] = p_used_[c.p] = 1;
+    Active& A = active_[c.a];
+    Track& T = tracks_[A.track];
+    while (T.end() < f) {
+      T.pos.push_back(MissingPoint());
+      T.residual.push_back(-1);
+      T.cameras.push_back(0);
+    }
+    const Point3D& P = pts[c.p];
+    T.pos.push_back(P.position);
+    T.residual.push_back(static_cast<float>(P.residual_m));
+    T.cameras.push_back(P.cameras);
+    A.v = (P.position - A.p) / (f - A.last);
+    A.has_v = true;
+    A.p = P.position;
+    A.last = f;
+  }
+  for (size_t p = 0; p < pts.size(); ++p) {
+    if (p_used_[p]) continue;
+    Track T;
+    T.start = f;
+    T.pos.push_back(pts[p].position);
+    T.residual.push_back(static_cast<float>(pts[p].residual_m));
+    T.cameras.push_back(pts[p].cameras);
+    active_.push_back({static_cast<int>(tracks_.size()), f, pts[p].position, Eigen::Vector3d::Zero(), false});
+    tracks_.push_back(std::move(T));
+  }
+  active_.erase(std::remove_if(active_.begin(), active_.end(),
+                               [&](const Active& A) { return f - A.last > opt_.max_gap; }),
+                active_.end());
+}
+
+void PointTracker::Predict(int f, std::vector<Eigen::Vector3d>* out) const {
+  out->clear();
+  for (const Active& A : active_)
+    if (A.last == last_frame_ && f > A.last)
+      out->push_back(A.has_v ? Eigen::Vector3d(A.p + A.v * (f - A.last)) : A.p);
+}
+
+std::vector<Track> PointTracker::Finish() {
+  active_.clear();
+  last_frame_ = -1;
+  std::vector<Track> out;
+  out.swap(tracks_);
+  return out;
+}
 
 std::vector<Track> TrackPoints(const std::vector<std::vector<Point3D>>& frames,
                                const TrackOptions& o) {
-  std::vector<Track> tracks;
-  std::vector<Active> active;
-  struct Cand {
-    double d;
-    int a, p;
-  };
-  std::vector<Cand> cands;
-  for (int f = 0; f < static_cast<int>(frames.size()); ++f) {
-    const auto& pts = frames[f];
-    cands.clear();
-    for (size_t a = 0; a < active.size(); ++a) {
-      const Active& A = active[a];
-      const Eigen::Vector3d pred = A.has_v ? Eigen::Vector3d(A.p + A.v * (f - A.last)) : A.p;
-      const double gate = o.gate * (1.0 + 0.5 * (f - A.last - 1));
-      for (size_t p = 0; p < pts.size(); ++p) {
-        const double d = (pts[p].position - pred).norm();
-        if (d < gate) cands.push_back({d, static_cast<int>(a), static_cast<int>(p)});
-      }
-    }
-    std::sort(cands.begin(), cands.end(), [](const Cand& x, const Cand& y) { return x.d < y.d; });
-    std::vector<char> a_used(active.size(), 0), p_used(pts.size(), 0);
-    for (const Cand& c : cands) {
-      if (a_used[c.a] || p_used[c.p]) continue;
-      a_used[c.a] = p_used[c.p] = 1;
-      Active& A = active[c.a];
-      Track& T = tracks[A.track];
-      while (T.end() < f) {
-        T.pos.push_back(MissingPoint());
-        T.residual.push_back(-1);
-        T.cameras.push_back(0);
-      }
-      const Point3D& P = pts[c.p];
-      T.pos.push_back(P.position);
-      T.residual.push_back(static_cast<float>(P.residual_m));
-      T.cameras.push_back(P.cameras);
-      A.v = (P.position - A.p) / (f - A.last);
-      A.has_v = true;
-      A.p = P.position;
-      A.last = f;
-    }
-    for (size_t p = 0; p < pts.size(); ++p) {
-      if (p_used[p]) continue;
-      Track T;
-      T.start = f;
-      T.pos.push_back(pts[p].position);
-      T.residual.push_back(static_cast<float>(pts[p].residual_m));
-      T.cameras.push_back(pts[p].cameras);
-      active.push_back({static_cast<int>(tracks.size()), f, pts[p].position, Eigen::Vector3d::Zero(), false});
-      tracks.push_back(std::move(T));
-    }
-    active.erase(std::remove_if(active.begin(), active.end(),
-                                [&](const Active& A) { return f - A.last > o.max_gap; }),
-                 active.end());
-  }
-  return tracks;
+  PointTracker t(o);
+  for (int f = 0; f < static_cast<int>(frames.size()); ++f) t.Add(f, frames[f]);
+  return t.Finish();
 }
 
 }  // namespace mocap

@@ -28,4 +28,36 @@ struct Track {
 std::vector<Track> TrackPoints(const std::vector<std::vector<Point3D>>& frames,
                                const TrackOptions& opt);
 
+// TrackPoints frame by frame (the same trajectories), with the predictions that seed
+// the next frame's correspondence.
+class PointTracker {
+ public:
+  explicit PointTracker(const TrackOptions& opt);
+  // Frames in increasing order; a skipped frame is a frame without points.
+  void Add(int frame, const std::vector<Point3D>& points);
+  // Where the tracks seen in the last frame added expect their points in `frame`
+  // (constant velocity).
+  void Predict(int frame, std::vector<Eigen::Vector3d>* out) const;
+  // The trajectories so far (the tracker is left empty).
+  std::vector<Track> Finish();
+
+ private:
+  struct Active {
+    int track;
+    int last;  // last frame seen
+    Eigen::Vector3d p, v;
+    bool has_v = false;
+  };
+  struct Cand {
+    double d;
+    int a, p;
+  };
+  TrackOptions opt_;
+  std::vector<Track> tracks_;
+  std::vector<Active> active_;
+  std::vector<Cand> cands_;
+  std::vector<char> a_used_, p_used_;
+  int last_frame_ = -1;
+};
+
 }  // namespace mocap

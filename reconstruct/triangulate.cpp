@@ -1,10 +1,14 @@
 // Correspondence by pairwise ray proximity, support gathering by reprojection into the
-// other cameras, and greedy selection of the best-supported hypotheses.
+// other cameras, and greedy selection of the best-supported hypotheses: the plain
+// reference (CorrespondFrame) and the seeded, allocation-free FrameMatcher.
 #include "reconstruct/triangulate.h"
 
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+
+#include "core/error.h"
 
 namespace mocap {
 
@@ -14,6 +18,7 @@ bool CorrespondOptions::IsValid(std::string* e) const {
   if (min_rays < 2) return *e = "min rays must be at least 2", false;
   if (!(outlier_px >= 0)) return *e = "outlier px must be >= 0", false;
   if (!(outlier_ratio >= 1)) return *e = "outlier ratio must be >= 1", false;
+  if (!(seed_gate_px > 0 && seed_gate_px < 1000)) return *e = "seed gate must be in (0, 1000) px", false;
   return true;
 }
 
@@ -256,6 +261,461 @@ std::vector<Point3D> CorrespondFrame(const Rig& rig, const std::vector<std::vect
     out.push_back(p);
   }
   return out;
+}
+
+// ---- FrameMatcher ----
+
+namespace {
+
+constexpr int kSeedMinRays = 3;  // fewer claims are left to the all-pairs matching
+constexpr double kCellPx = 64;   // grid cell over each image, pixels
+
+// True when the smallest eigenvalue of the symmetric positive semi-definite A is below
+// 1e-6 x max(1, largest): near-parallel rays. The determinant bounds it from below
+// (lambda_min >= det / (trace / 2)^2), which settles almost every case without the
+// eigen-solver.
+bool NearlySingular(const Eigen::Matrix3d& A) {
+  const double tr = A.trace();
+  const double det = A.determinant();
+  if (tr > 0 && det / (0.25 * tr * tr) >= 1e-6 * std::max(1.0, tr)) return false;
+  const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(A, Eigen::EigenvaluesOnly).eigenvalues();
+  return ev[0] < 1e-6 * std::max(1.0, ev[2]);
+}
+
+// Solves the symmetric 3x3 system A x = b through the adjugate (the normal equations
+// here are small and well conditioned; an LDLT costs several times more). False when
+// A is singular or the solution not finite.
+bool SolveSymmetric3(const Eigen::Matrix3d& A, const Eigen::Vector3d& b, Eigen::Vector3d* x) {
+  const double a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a11 = A(1, 1), a12 = A(1, 2), a22 = A(2, 2);
+  const double c00 = a11 * a22 - a12 * a12, c01 = a02 * a12 - a01 * a22, c02 = a01 * a12 - a02 * a11;
+  const double det = a00 * c00 + a01 * c01 + a02 * c02;
+  if (!(std::abs(det) > 0)) return false;
+  const double c11 = a00 * a22 - a02 * a02, c12 = a01 * a02 - a00 * a12, c22 = a00 * a11 - a01 * a01;
+  const double id = 1.0 / det;
+  *x = Eigen::Vector3d((c00 * b[0] + c01 * b[1] + c02 * b[2]) * id, (c01 * b[0] + c11 * b[1] + c12 * b[2]) * id,
+                       (c02 * b[0] + c12 * b[1] + c22 * b[2]) * id);
+  return x->allFinite();
+}
+
+// Intrinsics::ProjectCam with its Jacobian, for the pinhole-radtan model written out
+// (the other model goes through ProjectCam): pixel and d(pixel)/d(world point) for the
+// camera point pc = R X + t.
+bool ProjectWithJacobian(const Intrinsics& in, const Eigen::Matrix3d& R, const Eigen::Vector3d& pc,
+                         Eigen::Vector2d* px, Eigen::Matrix<double, 2, 3>* Jw) {
+  if (in.model != LensModel::kPinholeRadtan) {
+    Eigen::Matrix<double, 2, 3> J;
+    if (!in.ProjectCam(pc, px, &J)) return false;
+    Jw->noalias() = J * R;
+    return true;
+  }
+  if (pc.z() <= 1e-12) return false;
+  const double* k = in.dist.data();
+  const double iz = 1.0 / pc.z();
+  const double x = pc.x() * iz, y = pc.y() * iz;
+  const double r2 = x * x + y * y;
+  const double radial = 1 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]));
+  const double dr = k[0] + r2 * (2 * k[1] + 3 * r2 * k[4]);  // d radial / d r2
+  const double xy2 = 2 * x * y;
+  const double xd = x * radial + k[2] * xy2 + k[3] * (r2 + 2 * x * x);
+  const double yd = y * radial + k[2] * (r2 + 2 * y * y) + k[3] * xy2;
+  *px = Eigen::Vector2d(in.fx * xd + in.cx, in.fy * yd + in.cy);
+  // d(pixel)/d(x, y), as Intrinsics::DistortJacobian.
+  const double a = in.fx * (radial + 2 * x * x * dr + 2 * k[2] * y + 6 * k[3] * x);
+  const double b = in.fx * (xy2 * dr + 2 * k[2] * x + 2 * k[3] * y);
+  const double c = in.fy * (xy2 * dr + 2 * k[2] * x + 2 * k[3] * y);
+  const double d = in.fy * (radial + 2 * y * y * dr + 6 * k[2] * y + 2 * k[3] * x);
+  // d(x, y)/d(pc) = [iz 0 -x iz; 0 iz -y iz]; then d(pc)/d(X) = R.
+  Eigen::Matrix<double, 2, 3> J;
+  J << a * iz, b * iz, -(a * x + b * y) * iz, c * iz, d * iz, -(c * x + d * y) * iz;
+  Jw->noalias() = J * R;
+  return true;
+}
+
+// Intrinsics::Undistort's Newton iteration, started one fixed-point step closer
+// (x = target - (distort(x) - x)), which saves an iteration or two on a mild lens.
+Eigen::Vector2d Undistort(const Intrinsics& in, const Eigen::Vector2d& px) {
+  const Eigen::Vector2d target((px.x() - in.cx) / in.fx, (px.y() - in.cy) / in.fy);
+  double xd, yd;
+  in.Distort(target.x(), target.y(), &xd, &yd);
+  Eigen::Vector2d xn(2 * target.x() - xd, 2 * target.y() - yd);
+  if (!xn.allFinite()) xn = target;
+  for (int it = 0; it < 20; ++it) {
+    in.Distort(xn.x(), xn.y(), &xd, &yd);
+    const Eigen::Vector2d err(xd - target.x(), yd - target.y());
+    if (err.squaredNorm() < 1e-24) break;
+    Eigen::Matrix2d J = in.DistortJacobian(xn);
+    J.row(0) /= in.fx;
+    J.row(1) /= in.fy;
+    if (std::abs(J.determinant()) < 1e-12) break;
+    xn -= J.inverse() * err;
+  }
+  return xn;
+}
+
+}  // namespace
+
+FrameMatcher::FrameMatcher(const Rig& rig, const CorrespondOptions& opt) : opt_(opt) {
+  std::string why;
+  if (!opt_.IsValid(&why)) throw UsageError("correspond: " + why);
+  cams_.resize(rig.cameras.size());
+  int max_w = 1, max_h = 1;
+  for (size_t c = 0; c < cams_.size(); ++c) {
+    const Camera& cam = rig.cameras[c];
+    Cam& k = cams_[c];
+    k.R = cam.pose.R();
+    k.Rt = k.R.transpose();
+    k.t = cam.pose.tvec;
+    k.centre = -(k.Rt * k.t);
+    k.in = cam.intrinsics;
+    max_w = std::max(max_w, cam.intrinsics.width);
+    max_h = std::max(max_h, cam.intrinsics.height);
+  }
+  cell_px_ = kCellPx;
+  cell_w_ = static_cast<int>(std::ceil(max_w / cell_px_)) + 1;
+  cell_h_ = static_cast<int>(std::ceil(max_h / cell_px_)) + 1;
+  cell_start_.resize(cams_.size());
+  for (auto& v : cell_start_) v.assign(static_cast<size_t>(cell_w_) * cell_h_ + 1, 0);
+}
+
+bool FrameMatcher::Project(int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) const {
+  const Cam& k = cams_[c];
+  return k.in.ProjectCam(k.R * X + k.t, px);
+}
+
+int FrameMatcher::Nearest(int c, const Eigen::Vector2d& px, double gate, bool unused_only) const {
+  if (!px.allFinite()) return -1;
+  auto cell = [&](double v, int n) {
+    const double q = std::floor(v / cell_px_);
+    return q < 0 ? 0 : q >= n - 1 ? n - 1 : static_cast<int>(q);
+  };
+  const int x0 = cell(px.x() - gate, cell_w_), x1 = cell(px.x() + gate, cell_w_);
+  const int y0 = cell(px.y() - gate, cell_h_), y1 = cell(px.y() + gate, cell_h_);
+  const std::vector<int>& start = cell_start_[c];
+  double bd = gate * gate;
+  int best = -1;
+  for (int y = y0; y <= y1; ++y)
+    for (int k = start[y * cell_w_ + x0], e = start[y * cell_w_ + x1 + 1]; k < e; ++k) {
+      const int i = grid_obs_[k];
+      if (unused_only && used_[i]) continue;
+      const double d = (obs_[i].px - px).squaredNorm();
+      if (d < bd) {
+        bd = d;
+        best = i;
+      }
+    }
+  return best;
+}
+
+bool FrameMatcher::Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) const {
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  for (int i : obs) {
+    const Obs& o = obs_[i];
+    const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - o.dir * o.dir.transpose();
+    A += P;
+    b += P * cams_[o.camera].centre;
+  }
+  if (NearlySingular(A)) return false;  // near-parallel rays: no far point
+  return SolveSymmetric3(A, b, X);
+}
+
+// RefinePoint with the prepared cameras; lin_ is left holding each ray's residual and
+// Jacobian at the returned point.
+double FrameMatcher::Refine(const std::vector<int>& obs, Eigen::Vector3d* X, int iterations) {
+  double rms = 0;
+  lin_.resize(obs.size());
+  for (int it = 0; it <= iterations; ++it) {
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    double sq = 0;
+    int n = 0;
+    for (size_t i = 0; i < obs.size(); ++i) {
+      const Obs& o = obs_[obs[i]];
+      const Cam& k = cams_[o.camera];
+      Eigen::Vector2d px;
+      Lin& l = lin_[i];
+      l.ok = ProjectWithJacobian(k.in, k.R, k.R * *X + k.t, &px, &l.J);
+      if (!l.ok) continue;
+      l.r = px - o.px;
+      H.noalias() += l.J.transpose() * l.J;
+      g.noalias() += l.J.transpose() * l.r;
+      sq += l.r.squaredNorm();
+      ++n;
+    }
+    rms = n ? std::sqrt(sq / n) : 0;
+    if (it == iterations || n < 2) break;
+    Eigen::Vector3d dx;
+    if (!SolveSymmetric3(H, -g, &dx)) break;
+    *X += dx;
+    if (dx.norm() < 1e-9) iterations = it + 1;  // one more pass for the residual there
+  }
+  return rms;
+}
+
+bool FrameMatcher::Solve(Hyp* h) {
+  while (static_cast<int>(h->obs.size()) >= opt_.min_rays) {
+    if (!Triangulate(h->obs, &h->X)) return false;
+    h->residual = Refine(h->obs, &h->X, 5);
+    // The reprojection errors at the point are the residuals of Refine's last pass.
+    double worst = 0;
+    size_t wi = 0;
+    for (size_t i = 0; i < h->obs.size(); ++i) {
+      if (!lin_[i].ok) return false;  // behind a camera
+      const double e = lin_[i].r.norm();
+      if (e > worst) {
+        worst = e;
+        wi = i;
+      }
+    }
+    if (worst <= opt_.max_reprojection) return true;
+    h->obs.erase(h->obs.begin() + static_cast<long>(wi));
+  }
+  return false;
+}
+
+void FrameMatcher::Gather(Hyp* h, bool unused_only) const {
+  const size_t have = h->obs.size();
+  for (int c = 0; c < static_cast<int>(cams_.size()); ++c) {
+    if (obs_start_[c] == obs_start_[c + 1]) continue;
+    bool seen = false;
+    for (size_t j = 0; j < have && !seen; ++j) seen = obs_[h->obs[j]].camera == c;
+    if (seen) continue;
+    Eigen::Vector2d px;
+    if (!Project(c, h->X, &px)) continue;
+    const int k = Nearest(c, px, opt_.max_reprojection, unused_only);
+    if (k >= 0) h->obs.push_back(k);
+  }
+}
+
+// The leave-one-out test of CorrespondFrame's RejectOutlierRays, linearised at the
+// point: the point without ray i is one Gauss-Newton step from it (the gradient of the
+// other rays' error there is minus ray i's), and every ray's error at that point follows
+// from its residual and Jacobian (to about 1e-5 px for the 0.1 mm such a step moves).
+void FrameMatcher::RejectOutliers(Hyp* h) {
+  if (!(opt_.outlier_px > 0)) return;
+  const size_t keep = static_cast<size_t>(std::max(opt_.min_rays, 2));
+  if (h->obs.size() > keep) Refine(h->obs, &h->X, 0);  // the rays' residuals and Jacobians
+  while (h->obs.size() > keep) {
+    const size_t n = h->obs.size();
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    for (size_t i = 0; i < n; ++i) {
+      const Lin& l = lin_[i];
+      if (!l.ok) continue;
+      H.noalias() += l.J.transpose() * l.J;
+      g.noalias() += l.J.transpose() * l.r;
+    }
+    double worst = -1, worst_others = 0;
+    size_t wi = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const Lin& li = lin_[i];
+      if (!li.ok) continue;
+      const Eigen::Matrix3d Hi = H - li.J.transpose() * li.J;
+      const Eigen::Vector3d gi = g - li.J.transpose() * li.r;
+      Eigen::Vector3d dx;
+      if (!SolveSymmetric3(Hi, -gi, &dx)) dx.setZero();
+      // Ray i's error and the others' residuals at the point moved by dx.
+      const double e = (li.r + li.J * dx).norm();
+      double sq = 0;
+      int m = 0;
+      for (size_t j = 0; j < n; ++j) {
+        if (j == i || !lin_[j].ok) continue;
+        sq += (lin_[j].r + lin_[j].J * dx).squaredNorm();
+        ++m;
+      }
+      if (e > worst) {
+        worst = e;
+        worst_others = m ? std::sqrt(sq / m) : 0;
+        wi = i;
+      }
+    }
+    if (worst <= std::max(opt_.outlier_px, opt_.outlier_ratio * worst_others)) return;
+    h->obs.erase(h->obs.begin() + static_cast<long>(wi));
+    h->residual = Refine(h->obs, &h->X, 5);
+  }
+}
+
+FrameMatcher::Hyp& FrameMatcher::NewHyp() {
+  if (hyps_ == pool_.size()) pool_.emplace_back();
+  Hyp& h = pool_[hyps_++];
+  h.obs.clear();
+  h.residual = 0;
+  h.seeded = false;
+  return h;
+}
+
+// Greedy acceptance of the proposals from `first` on (most rays first, then smallest residual),
+// each detection used once, as CorrespondFrame does.
+void FrameMatcher::Select(size_t first, std::vector<Point3D>* out) {
+  order_.clear();
+  for (size_t i = first; i < hyps_; ++i) order_.push_back(i);
+  std::sort(order_.begin(), order_.end(), [&](size_t a, size_t b) {
+    const Hyp &x = pool_[a], &y = pool_[b];
+    if (x.obs.size() != y.obs.size()) return x.obs.size() > y.obs.size();
+    return x.residual < y.residual;
+  });
+  for (size_t i : order_) {
+    Hyp& h = pool_[i];
+    const int need = h.seeded ? std::max(kSeedMinRays, opt_.min_rays) : opt_.min_rays;
+    free_.clear();
+    for (int x : h.obs)
+      if (!used_[x]) free_.push_back(x);
+    if (static_cast<int>(free_.size()) < need) continue;
+    if (free_.size() != h.obs.size()) {
+      h.obs.swap(free_);
+      if (!Solve(&h) || static_cast<int>(h.obs.size()) < need) continue;
+    }
+    RejectOutliers(&h);
+    Point3D p;
+    p.position = h.X;
+    p.residual_px = h.residual;
+    double rsq = 0;
+    for (int x : h.obs) {
+      const Obs& o = obs_[x];
+      const Eigen::Vector3d v = h.X - cams_[o.camera].centre;
+      rsq += (v - v.dot(o.dir) * o.dir).squaredNorm();
+    }
+    p.residual_m = std::sqrt(rsq / static_cast<double>(h.obs.size()));
+    p.rays = static_cast<int>(h.obs.size());
+    for (int x : h.obs) {
+      used_[x] = 1;
+      if (obs_[x].camera < 32) p.cameras |= 1u << obs_[x].camera;
+    }
+    out->push_back(p);
+  }
+}
+
+// CorrespondFrame's pairwise proposals over the detections still unused.
+void FrameMatcher::AllPairs(std::vector<Point3D>* out) {
+  const int nc = static_cast<int>(cams_.size());
+  leftover_.clear();
+  leftover_start_.assign(static_cast<size_t>(nc) + 1, 0);
+  for (int c = 0; c < nc; ++c) {
+    leftover_start_[c] = static_cast<int>(leftover_.size());
+    for (int i = obs_start_[c]; i < obs_start_[c + 1]; ++i)
+      if (!used_[i]) leftover_.push_back(i);
+  }
+  leftover_start_[nc] = static_cast<int>(leftover_.size());
+  if (member_.size() < obs_.size()) member_.resize(obs_.size());
+  for (size_t i = 0; i < obs_.size(); ++i) member_[i].clear();
+  auto covered = [&](int x, int y) {
+    for (int i : member_[x])
+      for (int j : member_[y])
+        if (i == j) return true;
+    return false;
+  };
+  const size_t first = hyps_;
+  // Two unit rays a and b from centres w apart pass at |b . (w x a)| / |a x b|; the
+  // exact test (RayMidpoint) runs on the pairs this cheap one lets through, with a
+  // margin for rounding.
+  const double lim = 1.001 * opt_.max_ray_distance;
+  for (int a = 0; a < nc; ++a)
+    for (int b = a + 1; b < nc; ++b) {
+      const Eigen::Vector3d w = cams_[a].centre - cams_[b].centre;
+      for (int ka = leftover_start_[a]; ka < leftover_start_[a + 1]; ++ka) {
+        const int ia = leftover_[ka];
+        const Obs& oa = obs_[ia];
+        const Eigen::Vector3d m = w.cross(oa.dir);
+        for (int kb = leftover_start_[b]; kb < leftover_start_[b + 1]; ++kb) {
+          const int ib = leftover_[kb];
+          const Obs& ob = obs_[ib];
+          const double bb = oa.dir.dot(ob.dir), num = ob.dir.dot(m);
+          const double den = 1 - bb * bb;
+          if (den < 1e-8 || num * num > lim * lim * den) continue;
+          if (covered(ia, ib)) continue;
+          // The closest approach (as RayMidpoint), for the exact distance and depths.
+          const double d = oa.dir.dot(w), e = ob.dir.dot(w);
+          const double s = (bb * e - d) / den, t = (e - bb * d) / den;
+          if (s < opt_.min_depth || t < opt_.min_depth) continue;
+          const Eigen::Vector3d pa = cams_[a].centre + s * oa.dir, pb = cams_[b].centre + t * ob.dir;
+          if ((pa - pb).norm() > opt_.max_ray_distance) continue;
+          Hyp& h = NewHyp();
+          h.X = 0.5 * (pa + pb);
+          h.obs.push_back(ia);
+          h.obs.push_back(ib);
+          Gather(&h, true);
+          if (!Solve(&h)) {
+            --hyps_;
+            continue;
+          }
+          const int id = static_cast<int>(hyps_ - 1);
+          for (int x : h.obs) member_[x].push_back(id);
+        }
+      }
+    }
+  Select(first, out);
+}
+
+void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
+                         const std::vector<Eigen::Vector3d>& predictions, std::vector<Point3D>* out) {
+  out->clear();
+  const int nc = static_cast<int>(cams_.size());
+  // The frame's rays.
+  obs_.clear();
+  obs_start_.assign(static_cast<size_t>(nc) + 1, 0);
+  for (int c = 0; c < nc; ++c) {
+    obs_start_[c] = static_cast<int>(obs_.size());
+    if (c >= static_cast<int>(cents.size())) continue;
+    const Cam& k = cams_[c];
+    for (const Centroid& ce : cents[c]) {
+      if (!std::isfinite(ce.x) || !std::isfinite(ce.y)) continue;
+      Obs o;
+      o.px = Eigen::Vector2d(ce.x, ce.y);
+      const Eigen::Vector2d xn = Undistort(k.in, o.px);
+      o.dir = (k.Rt * Eigen::Vector3d(xn.x(), xn.y(), 1.0)).normalized();
+      o.camera = c;
+      if (o.dir.allFinite()) obs_.push_back(o);
+    }
+  }
+  obs_start_[nc] = static_cast<int>(obs_.size());
+  used_.assign(obs_.size(), 0);
+  // Each camera's grid (a counting sort of its detections by cell).
+  grid_obs_.resize(obs_.size());
+  const int ncell = cell_w_ * cell_h_;
+  for (int c = 0; c < nc; ++c) {
+    std::vector<int>& start = cell_start_[c];
+    std::fill(start.begin(), start.end(), 0);
+    auto cell_of = [&](const Eigen::Vector2d& px) {
+      auto q = [&](double v, int n) {
+        const double f = std::floor(v / cell_px_);
+        return f < 0 ? 0 : f >= n - 1 ? n - 1 : static_cast<int>(f);
+      };
+      return q(px.y(), cell_h_) * cell_w_ + q(px.x(), cell_w_);
+    };
+    for (int i = obs_start_[c]; i < obs_start_[c + 1]; ++i) ++start[cell_of(obs_[i].px) + 1];
+    for (int k = 0; k < ncell; ++k) start[k + 1] += start[k];
+    // start[k] is now the count before cell k; scatter with start[k] as the cursor, then
+    // shift back.
+    for (int i = obs_start_[c]; i < obs_start_[c + 1]; ++i) grid_obs_[obs_start_[c] + start[cell_of(obs_[i].px)]++] = i;
+    for (int k = ncell; k > 0; --k) start[k] = start[k - 1] + obs_start_[c];
+    start[0] = obs_start_[c];
+  }
+  hyps_ = 0;
+  // 1. Seeded proposals.
+  if (opt_.seed) {
+    for (const Eigen::Vector3d& P : predictions) {
+      if (!P.allFinite()) continue;
+      Hyp& h = NewHyp();
+      h.seeded = true;
+      for (int c = 0; c < nc; ++c) {
+        Eigen::Vector2d px;
+        if (!Project(c, P, &px)) continue;
+        const int k = Nearest(c, px, opt_.seed_gate_px, false);
+        if (k >= 0) h.obs.push_back(k);
+      }
+      const size_t before = h.obs.size();
+      bool ok = static_cast<int>(before) >= std::max(kSeedMinRays, opt_.min_rays) && Solve(&h);
+      if (ok) {
+        const size_t solved = h.obs.size();
+        Gather(&h, false);
+        if (h.obs.size() != solved) ok = Solve(&h);
+      }
+      if (!ok || static_cast<int>(h.obs.size()) < std::max(kSeedMinRays, opt_.min_rays)) --hyps_;
+    }
+    Select(0, out);
+  }
+  // 2. The rest, all-pairs.
+  AllPairs(out);
 }
 
 }  // namespace mocap

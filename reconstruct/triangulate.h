@@ -37,6 +37,12 @@ struct CorrespondOptions {
   // blob's centroid is off by a fraction of a pixel, too little for max_reprojection).
   double outlier_px = 0.15;        // pixels; 0: no test
   double outlier_ratio = 5;        // times the other rays' RMS reprojection residual
+  // Seeding from the tracks (FrameMatcher, Reconstruct): each track seen in the previous
+  // frame claims, in every camera, the detection nearest its predicted position within
+  // seed_gate_px; the claims are triangulated and verified as a proposal is. Only the
+  // detections left unclaimed go through the all-pairs matching. false: all-pairs only.
+  bool seed = true;
+  double seed_gate_px = 4;         // pixels around a prediction's projection
   bool IsValid(std::string* error) const;
 };
 
@@ -53,9 +59,87 @@ std::vector<std::vector<Observation>> PrepareObservations(
     const Rig& rig, const std::vector<std::vector<Centroid>>& centroids);
 
 // Matches detections across all cameras at once and triangulates each group. Every
-// detection is used by at most one point; points seen by more cameras win.
+// detection is used by at most one point; points seen by more cameras win. This is the
+// plain all-pairs reference (options seed and seed_gate_px are ignored); FrameMatcher
+// computes the same with precomputed cameras, no per-frame allocation and seeding.
 std::vector<Point3D> CorrespondFrame(const Rig& rig,
                                      const std::vector<std::vector<Observation>>& obs,
                                      const CorrespondOptions& opt);
+
+// Correspondence and triangulation frame after frame, for one rig. The cameras'
+// rotations, centres and a coarse grid over each image are prepared once; the working
+// memory is kept from frame to frame. Not thread-safe: one matcher per thread.
+//  1. Seeds: each prediction (a track's expected position in this frame) is projected
+//     into every camera and claims the nearest detection within seed_gate_px; with
+//     three or more claims it is a proposal like an all-pairs one: triangulated, refined,
+//     stripped of rays over max_reprojection, completed with the nearest detection within
+//     max_reprojection in the cameras it lacks. Seeded proposals of three or more rays are
+//     accepted greedily (most rays first, then smallest residual), each detection once.
+//  2. The detections no seeded point took are matched all-pairs, as CorrespondFrame
+//     does, among themselves.
+// Every accepted point gets the leave-one-out ray test (CorrespondOptions::outlier_px),
+// linearised at the point: each ray's left-out position is one Gauss-Newton step from it.
+class FrameMatcher {
+ public:
+  FrameMatcher(const Rig& rig, const CorrespondOptions& opt);
+  // centroids: one list per camera of the rig (missing cameras have none);
+  // predictions: where points are expected in this frame (none: all-pairs only).
+  void Match(const std::vector<std::vector<Centroid>>& centroids,
+             const std::vector<Eigen::Vector3d>& predictions, std::vector<Point3D>* out);
+
+ private:
+  struct Cam {
+    Eigen::Matrix3d R, Rt;  // cam_from_world and its transpose
+    Eigen::Vector3d t, centre;
+    Intrinsics in;
+    bool posed = true;
+  };
+  struct Obs {
+    Eigen::Vector2d px;
+    Eigen::Vector3d dir;  // unit ray, world
+    int camera;
+  };
+  struct Hyp {
+    Eigen::Vector3d X;
+    std::vector<int> obs;  // into obs_
+    double residual = 0;
+    bool seeded = false;
+  };
+  bool Project(int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) const;
+  int Nearest(int c, const Eigen::Vector2d& px, double gate, bool unused_only) const;
+  bool Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) const;
+  double Refine(const std::vector<int>& obs, Eigen::Vector3d* X, int iterations);
+  bool Solve(Hyp* h);
+  void Gather(Hyp* h, bool unused_only) const;
+  void RejectOutliers(Hyp* h);
+  Hyp& NewHyp();
+  void Select(size_t first, std::vector<Point3D>* out);
+  void AllPairs(std::vector<Point3D>* out);
+
+  CorrespondOptions opt_;
+  std::vector<Cam> cams_;
+  // The frame's detections, camera after camera (obs_start_[c] .. obs_start_[c + 1]), and
+  // each camera's grid: cell k holds grid_obs_[cell_start_[c][k] .. cell_start_[c][k + 1]].
+  std::vector<Obs> obs_;
+  std::vector<int> obs_start_;
+  std::vector<char> used_;
+  int cell_w_ = 0, cell_h_ = 0;
+  double cell_px_ = 0;
+  std::vector<std::vector<int>> cell_start_;
+  std::vector<int> grid_obs_;
+  // Proposals (a pool reused across frames) and scratch space.
+  std::vector<Hyp> pool_;
+  size_t hyps_ = 0;
+  std::vector<size_t> order_;
+  std::vector<std::vector<int>> member_;  // per detection: proposals containing it
+  std::vector<int> free_;
+  std::vector<int> leftover_start_, leftover_;
+  struct Lin {
+    Eigen::Vector2d r;
+    Eigen::Matrix<double, 2, 3> J;
+    bool ok;
+  };
+  std::vector<Lin> lin_;
+};
 
 }  // namespace mocap

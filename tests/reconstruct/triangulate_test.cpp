@@ -133,6 +133,86 @@ TEST(Triangulate, NoisyWithGhostDetections) {
   }
 }
 
+// FrameMatcher against the reference: the same points (the same rays chosen, so equal
+// to rounding) with no seeds, and all markers back whatever the seeds.
+constexpr double kSameAsReferenceM = 1e-9;
+
+// Each point of `a` has one of `b` within tol (and the counts agree).
+void ExpectSamePoints(const std::vector<Point3D>& a, const std::vector<Point3D>& b, double tol) {
+  ASSERT_EQ(a.size(), b.size());
+  for (const Point3D& p : a) {
+    double best = 1e9;
+    int rays = -1;
+    for (const Point3D& q : b)
+      if ((p.position - q.position).norm() < best) {
+        best = (p.position - q.position).norm();
+        rays = q.rays;
+      }
+    EXPECT_LT(best, tol);
+    EXPECT_EQ(rays, p.rays);
+  }
+}
+
+TEST(FrameMatcher, WithoutSeedsMatchesTheReference) {
+  const Rig rig = synth::MakeStudioRig();
+  FrameMatcher m(rig, CorrespondOptions{});
+  std::vector<Point3D> got;
+  for (uint32_t seed = 3; seed < 8; ++seed) {
+    const auto cents = Project(rig, Cloud(41, seed), 0.1, 10, seed + 1);
+    const auto ref = CorrespondFrame(rig, PrepareObservations(rig, cents), CorrespondOptions{});
+    m.Match(cents, {}, &got);
+    ExpectSamePoints(ref, got, kSameAsReferenceM);
+  }
+}
+
+TEST(FrameMatcher, SeededFindsEveryMarkerAsTheReferenceDoes) {
+  // A cloud moving 5 mm per frame (0.6 m/s at 120 fps) with noise and ghosts, seeded
+  // from a tracker over the matcher's own points; then seeds that are all wrong.
+  const Rig rig = synth::MakeStudioRig();
+  const auto base = Cloud(41, 11);
+  FrameMatcher m(rig, CorrespondOptions{});
+  PointTracker tracker{TrackOptions{}};
+  std::vector<Eigen::Vector3d> pred;
+  std::vector<Point3D> got;  // the last frame's points
+  for (int f = 0; f < 10; ++f) {
+    std::vector<Eigen::Vector3d> pts = base;
+    for (auto& p : pts) p += Eigen::Vector3d(0.005 * f, -0.003 * f, 0.001 * f);
+    const auto cents = Project(rig, pts, 0.1, 10, 100 + f);
+    tracker.Predict(f, &pred);
+    EXPECT_EQ(pred.size(), got.size());  // every point of the last frame predicts itself
+    m.Match(cents, pred, &got);
+    int matched;
+    MatchAll(pts, got, 0.005, &matched);
+    EXPECT_EQ(matched, 41) << "frame " << f;
+    const auto ref = CorrespondFrame(rig, PrepareObservations(rig, cents), CorrespondOptions{});
+    // Markers seen by three or more cameras come back from their seeds with the rays the
+    // reference chooses.
+    for (const Point3D& r : ref) {
+      if (r.rays < 3) continue;
+      double best = 1e9;
+      for (const Point3D& q : got) best = std::min(best, (q.position - r.position).norm());
+      EXPECT_LT(best, kSameAsReferenceM) << "frame " << f;
+    }
+    tracker.Add(f, got);
+  }
+  // Seeds 5 cm off every marker, and seeds at random: everything is found all-pairs.
+  std::vector<Eigen::Vector3d> pts = base;
+  const auto cents = Project(rig, pts, 0.1, 10, 300);
+  std::vector<Eigen::Vector3d> wrong;
+  for (const auto& p : pts) wrong.push_back(p + Eigen::Vector3d(0.05, 0, 0));
+  for (const auto& p : Cloud(41, 12)) wrong.push_back(p);
+  m.Match(cents, wrong, &got);
+  int matched;
+  MatchAll(pts, got, 0.005, &matched);
+  EXPECT_EQ(matched, 41);
+  for (const Point3D& p : got) {
+    if (p.rays < 3) continue;
+    double best = 1;
+    for (const auto& t : pts) best = std::min(best, (p.position - t).norm());
+    EXPECT_LT(best, 0.005);
+  }
+}
+
 TEST(Triangulate, ParallelRaysAreRefused) {
   Observation a, b;
   a.origin = Eigen::Vector3d(0, 0, 0);
