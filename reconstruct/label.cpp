@@ -1,10 +1,12 @@
-// T-pose template fit and label propagation.
+// T-pose template fit, labelling from the segment structure, and label propagation.
 #include "reconstruct/label.h"
 
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <memory>
 
 #include "core/rotation.h"
 
@@ -15,6 +17,11 @@ bool LabelOptions::IsValid(std::string* e) const {
   if (!(search_seconds > 0)) return *e = "T-pose search must be positive", false;
   if (!(min_fit_fraction >= 0 && min_fit_fraction <= 1)) return *e = "fit fraction must be in [0, 1]", false;
   if (!(max_fit_rms > 0)) return *e = "fit RMS limit must be positive", false;
+  if (!(structure_seconds > 0)) return *e = "structure window must be positive", false;
+  if (!(rigid_sd > 0 && distance_tolerance >= 0 && distance_tolerance_rel >= 0 && joint_gate > 0 &&
+        leftover_gate > 0 && ambiguity_margin >= 0))
+    return *e = "structure tolerances must be positive", false;
+  if (!(min_scale > 0 && max_scale >= min_scale)) return *e = "structure scale range must be positive and ordered", false;
   return true;
 }
 
@@ -285,6 +292,717 @@ std::vector<int> Assign(const std::vector<Eigen::Vector3d>& a, const std::vector
   return match;
 }
 
+// Carries labels forward from frame `from`: a track starting later, while no track
+// holds some label, takes the label whose predicted position lies within `gate` of its
+// first point: predicted from the rigid fit of the labelled markers on its segment
+// (positions `ref` of one frame), or from its nearest labelled neighbour's motion since
+// it was last seen (when `follow_neighbour`). Returns the number of tracks labelled.
+int Propagate(std::vector<Track>* tracks_in, int num_frames, int from, const std::vector<Eigen::Vector3d>& ref,
+              const std::vector<std::vector<int>>& same_segment, int nl, double gate, bool follow_neighbour) {
+  std::vector<Track>& tracks = *tracks_in;
+  int labelled = 0;
+  std::vector<std::vector<int>> of_label(nl);  // tracks holding each label
+  for (size_t i = 0; i < tracks.size(); ++i)
+    if (tracks[i].label >= 0) of_label[tracks[i].label].push_back(static_cast<int>(i));
+  // Where each labelled marker is at each frame (NaN if not seen), built as we go.
+  std::vector<Eigen::Vector3d> cur(nl), last_seen(nl, MissingPoint());
+  std::vector<int> last_seen_f(nl, -1);
+  std::vector<char> held(nl);
+  std::vector<std::vector<Eigen::Vector3d>> last_seen_all(nl);  // all labels at that time
+  std::vector<std::vector<int>> starting(num_frames);
+  for (size_t i = 0; i < tracks.size(); ++i)
+    if (tracks[i].label < 0 && tracks[i].start > from && tracks[i].start < num_frames)
+      starting[tracks[i].start].push_back(static_cast<int>(i));
+  for (int f = std::max(0, from); f < num_frames; ++f) {
+    for (int l = 0; l < nl; ++l) {
+      cur[l] = MissingPoint();
+      held[l] = 0;
+      for (int h : of_label[l]) {
+        if (f < tracks[h].start || f >= tracks[h].end()) continue;
+        held[l] = 1;
+        if (tracks[h].has(f)) cur[l] = tracks[h].pos[f - tracks[h].start];
+      }
+    }
+    if (!starting[f].empty()) {
+      // Predict every label that no live track holds.
+      std::vector<int> missing;
+      std::vector<Eigen::Vector3d> pred;
+      for (int l = 0; l < nl; ++l) {
+        if (held[l]) continue;
+        Eigen::Vector3d p = MissingPoint();
+        std::vector<Eigen::Vector3d> a, b;
+        for (int k : same_segment[l])
+          if (!std::isnan(cur[k].x()) && !std::isnan(ref[k].x())) {
+            a.push_back(ref[k]);
+            b.push_back(cur[k]);
+          }
+        if (a.size() >= 3 && !std::isnan(ref[l].x())) {
+          Eigen::Matrix3d R;
+          Eigen::Vector3d t;
+          FitRigid(a, b, &R, &t);
+          p = R * ref[l] + t;
+        } else if (follow_neighbour && last_seen_f[l] >= 0) {
+          // Follow the labelled marker that was nearest when this one was last seen.
+          double bd = std::numeric_limits<double>::infinity();
+          for (int k = 0; k < nl; ++k) {
+            if (k == l || std::isnan(cur[k].x()) || std::isnan(last_seen_all[l][k].x())) continue;
+            const double d = (last_seen_all[l][k] - last_seen[l]).norm();
+            if (d < bd) {
+              bd = d;
+              p = last_seen[l] + (cur[k] - last_seen_all[l][k]);
+            }
+          }
+        }
+        if (std::isnan(p.x())) continue;
+        missing.push_back(l);
+        pred.push_back(p);
+      }
+      std::vector<Eigen::Vector3d> starts;
+      for (int i : starting[f]) starts.push_back(tracks[i].pos[0]);
+      const std::vector<int> m = Assign(pred, starts, gate);
+      for (size_t k = 0; k < missing.size(); ++k) {
+        if (m[k] < 0) continue;
+        const int l = missing[k];
+        const int i = starting[f][m[k]];
+        tracks[i].label = l;
+        of_label[l].push_back(i);
+        cur[l] = tracks[i].pos[0];
+        ++labelled;
+      }
+    }
+    for (int l = 0; l < nl; ++l)
+      if (!std::isnan(cur[l].x())) {
+        last_seen[l] = cur[l];
+        last_seen_f[l] = f;
+        last_seen_all[l] = cur;
+      }
+  }
+  return labelled;
+}
+
+// ---- Labelling from the segment structure ----
+//
+// Over a window of frames, every trajectory present in most of it is a candidate. For
+// each pair of candidates the mean and the spread (standard deviation) of their
+// distance are measured. A segment of the marker set is matched to candidates whose
+// pairwise distances agree with the template's (scaled to the subject) and barely
+// vary; the matched segment is then posed frame by frame (Kabsch fit of its template
+// markers, and of the joint it shares with the segment it was reached from), and the
+// median residual of that fit scores the match: it holds a limb to its own joint (left
+// is not right: the other hip is 18 cm away) and, through the fit being a proper
+// rotation, rejects mirror images. Among matches of one segment the relative rotation
+// to the neighbouring segment breaks the symmetries distances cannot (a pelvis upside
+// down, a head turned backwards). A match is kept only when every rival that would
+// give some label another trajectory costs clearly more.
+
+struct PairStat {
+  double mean = 0, sd = 0;
+  int n = 0;
+};
+
+struct Pose {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  bool valid = false;
+};
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::numeric_limits<double>::infinity();
+  const size_t m = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + m, v.end());
+  return v[m];
+}
+
+// Result of fitting a template point set to measured points: residual RMS, and the
+// pose when three or more points span more than a line.
+struct PointFit {
+  double rms = std::numeric_limits<double>::infinity();
+  Pose pose;
+};
+
+PointFit FitPoints(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst) {
+  PointFit r;
+  if (src.size() == 2) {
+    // Two points: only their distance can be compared.
+    r.rms = std::abs((src[0] - src[1]).norm() - (dst[0] - dst[1]).norm());
+    return r;
+  }
+  if (src.size() < 3) return r;
+  FitRigid(src, dst, &r.pose.R, &r.pose.t);
+  double sq = 0;
+  for (size_t i = 0; i < src.size(); ++i) sq += (r.pose.R * src[i] + r.pose.t - dst[i]).squaredNorm();
+  r.rms = std::sqrt(sq / src.size());
+  // A pose needs the points to span a plane: the second principal spread over 1 cm.
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : src) c += p;
+  c /= src.size();
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  for (const auto& p : src) C += (p - c) * (p - c).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C / src.size());
+  constexpr double kMinSpread = 0.01;  // metres
+  r.pose.valid = es.eigenvalues()(1) > kMinSpread * kMinSpread;
+  return r;
+}
+
+class StructureLabeller {
+ public:
+  StructureLabeller(const std::vector<Track>& tracks, int num_frames, double fps, const MarkerSet& ms,
+                    const Skeleton& skel, const LabelOptions& o)
+      : tracks_(tracks), ms_(ms), skel_(skel), o_(o) {
+    nl_ = static_cast<int>(ms.markers.size());
+    const int J = skel.num_joints();
+    std::vector<double> zero(skel.num_channels(), 0.0);
+    std::vector<Eigen::Isometry3d> T;
+    skel.ForwardKinematics(zero.data(), &T);
+    origin_.resize(J);
+    for (int j = 0; j < J; ++j) origin_[j] = T[j].translation();
+    seg_of_.assign(nl_, -1);
+    tmpl_.assign(nl_, MissingPoint());
+    seg_labels_.resize(J);
+    for (int l = 0; l < nl_; ++l) {
+      const std::string& s = ms.markers[l].segment;
+      const int j = s.empty() ? -1 : skel.Find(s);
+      if (j < 0) continue;
+      seg_of_[l] = j;
+      tmpl_[l] = T[j] * ms.markers[l].offset_in_segment;
+      seg_labels_[j].push_back(l);
+    }
+    ChooseWindow(num_frames, fps);
+  }
+
+  // Labels of the candidates (marker-set index per track, -1 for none).
+  std::vector<int> Run(LabelSummary* s);
+  int window_start() const { return w0_; }
+  // Each label's position at the reference frame (measured, or from its segment's pose;
+  // NaN when neither), and that frame.
+  std::vector<Eigen::Vector3d> Reference(int* frame) const;
+  // Labels unlabelled tracks anywhere in the take whose points stay within
+  // leftover_gate of where a missing marker should be: its position on its segment
+  // (learned over the window), the segment posed frame by frame from its labelled
+  // markers and the joint it shares with its parent. Returns the tracks labelled.
+  int Reacquire(std::vector<Track>* tracks, int num_frames) const;
+
+ private:
+  struct Candidate {
+    std::vector<int> pick;  // per label of the segment: candidate index, -1 absent
+    double cost = 0;
+    double scale = 0;       // subject size it implies (the anchor) or was scored at
+  };
+
+  void ChooseWindow(int num_frames, double fps);
+  const Eigen::Vector3d& P(int c, int fi) const { return pos_[size_t(c) * frames_.size() + fi]; }
+  bool Has(int c, int fi) const { return !std::isnan(P(c, fi).x()); }
+  // The point a segment shares with its neighbour: the child's joint, in the rest pose.
+  Eigen::Vector3d LinkPoint(int j, int nb) const {
+    return scale_ * (skel_.joints[j].parent == nb ? origin_[j] : origin_[nb]);
+  }
+  PointFit FitFrame(int j, int nb, const std::vector<int>& pick, int fi) const;
+  bool PairOk(int la, int lb, int ca, int cb, double scale, double* cost) const;
+  std::vector<Candidate> Enumerate(int j, int nb, bool free_scale) const;
+  bool Score(int j, int nb, Candidate* c) const;
+  std::vector<Candidate> Ranked(int j, int nb);
+  bool Conflicts(const Candidate& best, const Candidate& rival) const;
+  void Apply(int j, int nb, const Candidate& c);
+  bool MatchSegment(int j, int nb, double* cost);
+  void Reset();
+  double Grow(const std::vector<int>& order);
+  void LabelLeftovers();
+
+  const std::vector<Track>& tracks_;
+  const MarkerSet& ms_;
+  const Skeleton& skel_;
+  const LabelOptions& o_;
+  int nl_ = 0;
+  std::vector<int> seg_of_;
+  std::vector<Eigen::Vector3d> tmpl_, origin_;
+  std::vector<std::vector<int>> seg_labels_;
+  int w0_ = 0;
+  std::vector<int> frames_;        // sampled frames of the window
+  std::vector<int> cand_;          // candidate tracks
+  std::vector<Eigen::Vector3d> pos_;  // candidates x sampled frames
+  std::vector<PairStat> pair_;     // candidates x candidates
+  double scale_ = 1;
+  std::vector<int> label_cand_;    // per label: candidate, -1
+  std::vector<char> taken_;        // per candidate
+  std::vector<int> state_;         // per joint: 0 untried, 1 matched, 2 failed
+  std::vector<std::vector<Pose>> pose_;  // per joint, per sampled frame
+};
+
+void StructureLabeller::ChooseWindow(int num_frames, double fps) {
+  const int W = std::clamp(static_cast<int>(std::lround(o_.structure_seconds * fps)), 1, std::max(1, num_frames));
+  // The window (stepped by a quarter of its length) in which the most trajectories are
+  // present for at least 80 % of the frames; the earliest of equals.
+  constexpr double kPresent = 0.8;
+  const int step = std::max(1, W / 4);
+  int best = -1;
+  for (int w0 = 0; w0 == 0 || w0 + W <= num_frames; w0 += step) {
+    int n = 0;
+    for (const Track& t : tracks_) {
+      int c = 0;
+      for (int f = std::max(w0, t.start); f < std::min(w0 + W, t.end()); ++f) c += t.has(f);
+      n += c >= kPresent * std::min(W, num_frames - w0);
+    }
+    if (n > best) {
+      best = n;
+      w0_ = w0;
+    }
+  }
+  const int w1 = std::min(num_frames, w0_ + W);
+  // Up to 120 frames sampled evenly (distances change slowly next to the tolerances).
+  constexpr int kMaxFrames = 120;
+  const int stride = std::max(1, (w1 - w0_) / kMaxFrames);
+  for (int f = w0_; f < w1; f += stride) frames_.push_back(f);
+  const int F = static_cast<int>(frames_.size());
+  constexpr double kMinPresent = 0.5;  // candidates are present in half the sampled frames
+  for (size_t i = 0; i < tracks_.size(); ++i) {
+    const Track& t = tracks_[i];
+    int c = 0;
+    for (int f : frames_) c += t.has(f);
+    if (c >= kMinPresent * F && c >= 3) cand_.push_back(static_cast<int>(i));
+  }
+  const int N = static_cast<int>(cand_.size());
+  pos_.assign(size_t(N) * F, MissingPoint());
+  for (int c = 0; c < N; ++c) {
+    const Track& t = tracks_[cand_[c]];
+    for (int fi = 0; fi < F; ++fi)
+      if (t.has(frames_[fi])) pos_[size_t(c) * F + fi] = t.pos[frames_[fi] - t.start];
+  }
+  pair_.assign(size_t(N) * N, PairStat{});
+  for (int a = 0; a < N; ++a)
+    for (int b = a + 1; b < N; ++b) {
+      double s = 0, s2 = 0;
+      int n = 0;
+      for (int fi = 0; fi < F; ++fi) {
+        if (!Has(a, fi) || !Has(b, fi)) continue;
+        const double d = (P(a, fi) - P(b, fi)).norm();
+        s += d;
+        s2 += d * d;
+        ++n;
+      }
+      PairStat p;
+      p.n = n;
+      if (n > 0) {
+        p.mean = s / n;
+        p.sd = std::sqrt(std::max(0.0, s2 / n - p.mean * p.mean));
+      }
+      pair_[size_t(a) * N + b] = pair_[size_t(b) * N + a] = p;
+    }
+}
+
+// Whether candidates (ca, cb) can carry labels (la, lb) of one segment: rigid over the
+// window and at the template's distance; adds the pair's cost.
+bool StructureLabeller::PairOk(int la, int lb, int ca, int cb, double scale, double* cost) const {
+  const PairStat& p = pair_[size_t(ca) * cand_.size() + cb];
+  if (p.n < 3 || p.sd > o_.rigid_sd) return false;
+  const double d = (tmpl_[la] - tmpl_[lb]).norm();
+  if (scale <= 0) {
+    // Scale not known yet: any within the subject-size range.
+    const double lo = o_.min_scale * d * (1 - o_.distance_tolerance_rel) - o_.distance_tolerance;
+    const double hi = o_.max_scale * d * (1 + o_.distance_tolerance_rel) + o_.distance_tolerance;
+    if (p.mean < lo || p.mean > hi) return false;
+    *cost += (p.sd / o_.rigid_sd) * (p.sd / o_.rigid_sd);
+    return true;
+  }
+  const double tol = o_.distance_tolerance + o_.distance_tolerance_rel * scale * d;
+  const double e = (p.mean - scale * d) / tol;
+  if (std::abs(e) > 1) return false;
+  *cost += e * e + (p.sd / o_.rigid_sd) * (p.sd / o_.rigid_sd);
+  return true;
+}
+
+// Every assignment of segment j's labels to free candidates passing the pair tests
+// (labels may be absent, as long as enough points remain to fit the segment).
+std::vector<StructureLabeller::Candidate> StructureLabeller::Enumerate(int j, int nb, bool free_scale) const {
+  const std::vector<int>& L = seg_labels_[j];
+  const int n = static_cast<int>(L.size()), N = static_cast<int>(cand_.size());
+  // Enough markers to fit the segment with its joint (three points), and four for the anchor.
+  const int need = nb >= 0 ? std::min(n, 2) : std::min<int>(n, 4);
+  constexpr size_t kMaxCandidates = 20000;  // more: too ambiguous to decide
+  std::vector<Candidate> out;
+  Candidate cur;
+  cur.pick.assign(n, -1);
+  bool overflow = false;
+  std::function<void(int, int, double)> dfs = [&](int i, int present, double cost) {
+    if (overflow) return;
+    if (i == n) {
+      if (present < need) return;
+      cur.cost = cost;
+      out.push_back(cur);
+      overflow = out.size() > kMaxCandidates;
+      return;
+    }
+    for (int c = 0; c < N; ++c) {
+      if (taken_[c]) continue;
+      double add = 0;
+      bool ok = true;
+      for (int k = 0; k < i && ok; ++k) {
+        if (cur.pick[k] < 0) continue;
+        ok = cur.pick[k] != c && PairOk(L[k], L[i], cur.pick[k], c, free_scale ? 0 : scale_, &add);
+      }
+      if (!ok) continue;
+      cur.pick[i] = c;
+      dfs(i + 1, present + 1, cost + add);
+      cur.pick[i] = -1;
+    }
+    if (present + (n - i - 1) >= need) {
+      constexpr double kAbsentCost = 4.0;  // a missing marker costs as a 2-sigma miss
+      dfs(i + 1, present, cost + kAbsentCost);
+    }
+  };
+  dfs(0, 0, 0.0);
+  if (overflow) out.clear();
+  return out;
+}
+
+// Fit of segment j's template (markers picked, and the joint shared with nb when that
+// is posed) at sampled frame fi.
+PointFit StructureLabeller::FitFrame(int j, int nb, const std::vector<int>& pick, int fi) const {
+  std::vector<Eigen::Vector3d> src, dst;
+  const std::vector<int>& L = seg_labels_[j];
+  for (size_t i = 0; i < L.size(); ++i) {
+    if (pick[i] < 0 || !Has(pick[i], fi)) continue;
+    src.push_back(scale_ * tmpl_[L[i]]);
+    dst.push_back(P(pick[i], fi));
+  }
+  if (nb >= 0) {
+    const Pose& q = pose_[nb][fi];
+    if (!q.valid) return PointFit{};
+    const Eigen::Vector3d lp = LinkPoint(j, nb);
+    src.push_back(lp);
+    dst.push_back(q.R * lp + q.t);
+  }
+  return FitPoints(src, dst);
+}
+
+// Adds the fit terms to a candidate's cost; false when it fails the joint gate.
+bool StructureLabeller::Score(int j, int nb, Candidate* c) const {
+  std::vector<double> res, ang;
+  int present = 0;
+  for (int p : c->pick) present += p >= 0;
+  for (size_t fi = 0; fi < frames_.size(); ++fi) {
+    const PointFit f = FitFrame(j, nb, c->pick, static_cast<int>(fi));
+    if (!std::isfinite(f.rms)) continue;
+    res.push_back(f.rms);
+    if (nb >= 0 && f.pose.valid) ang.push_back(RotationAngle(pose_[nb][fi].R, f.pose.R));
+  }
+  if (res.size() < std::max<size_t>(3, frames_.size() / 4)) return false;
+  const double r = Median(res);
+  if (r > o_.joint_gate) return false;
+  // Residual in units of a quarter of the gate, per point fitted.
+  const double e = r / (0.25 * o_.joint_gate);
+  c->cost += (present + (nb >= 0)) * e * e;
+  // The relative rotation to the neighbour: turned half round costs 8 (two rivals an
+  // equal distance fit apart are told by it; a real joint bent far still fits).
+  constexpr double kTurnCost = 8.0;
+  if (!ang.empty()) c->cost += kTurnCost * Median(ang) / kPi;
+  return true;
+}
+
+// The matches of segment j (reached from nb; the anchor when nb < 0) that pass every
+// gate, cheapest first.
+std::vector<StructureLabeller::Candidate> StructureLabeller::Ranked(int j, int nb) {
+  const bool anchor = nb < 0;
+  std::vector<Candidate> cs = Enumerate(j, nb, anchor);
+  const std::vector<int>& L = seg_labels_[j];
+  const size_t n = L.size();
+  constexpr double kAbsentCost = 4.0;  // as in Enumerate
+  std::vector<Candidate> ok;
+  const double keep_scale = scale_;
+  for (Candidate& c : cs) {
+    c.scale = scale_;
+    if (anchor) {
+      // The subject's size from this match's distances, then its distance costs at it.
+      double md = 0, dd = 0;
+      for (size_t a = 0; a < n; ++a)
+        for (size_t b = a + 1; b < n; ++b) {
+          if (c.pick[a] < 0 || c.pick[b] < 0) continue;
+          const double d = (tmpl_[L[a]] - tmpl_[L[b]]).norm();
+          md += pair_[size_t(c.pick[a]) * cand_.size() + c.pick[b]].mean * d;
+          dd += d * d;
+        }
+      c.scale = dd > 0 ? md / dd : 0;
+      if (c.scale < o_.min_scale || c.scale > o_.max_scale) continue;
+      c.cost = 0;
+      bool pass = true;
+      for (size_t a = 0; a < n && pass; ++a) {
+        if (c.pick[a] < 0) c.cost += kAbsentCost;
+        for (size_t b = a + 1; b < n && pass; ++b)
+          if (c.pick[a] >= 0 && c.pick[b] >= 0) pass = PairOk(L[a], L[b], c.pick[a], c.pick[b], c.scale, &c.cost);
+      }
+      if (!pass) continue;
+      scale_ = c.scale;  // the fit below uses it
+    }
+    if (Score(j, nb, &c)) ok.push_back(c);
+  }
+  scale_ = keep_scale;
+  std::sort(ok.begin(), ok.end(), [](const Candidate& a, const Candidate& b) { return a.cost < b.cost; });
+  return ok;
+}
+
+// Whether r gives a label of `best` another candidate, or one of best's candidates
+// another label.
+bool StructureLabeller::Conflicts(const Candidate& best, const Candidate& r) const {
+  const size_t n = best.pick.size();
+  for (size_t a = 0; a < n; ++a) {
+    if (best.pick[a] < 0) continue;
+    for (size_t b = 0; b < n; ++b)
+      if ((b == a && r.pick[b] >= 0 && r.pick[b] != best.pick[a]) || (b != a && r.pick[b] == best.pick[a]))
+        return true;
+  }
+  return false;
+}
+
+void StructureLabeller::Apply(int j, int nb, const Candidate& c) {
+  const std::vector<int>& L = seg_labels_[j];
+  if (nb < 0) scale_ = c.scale;
+  for (size_t a = 0; a < L.size(); ++a) {
+    if (c.pick[a] < 0) continue;
+    label_cand_[L[a]] = c.pick[a];
+    taken_[c.pick[a]] = 1;
+  }
+  pose_[j].assign(frames_.size(), Pose{});
+  for (size_t fi = 0; fi < frames_.size(); ++fi) pose_[j][fi] = FitFrame(j, nb, c.pick, static_cast<int>(fi)).pose;
+  state_[j] = 1;
+}
+
+// Matches segment j from its matched neighbour nb: the cheapest match, if the
+// cheapest rival costs clearly more. Adds its cost.
+bool StructureLabeller::MatchSegment(int j, int nb, double* cost) {
+  const std::vector<Candidate> ok = Ranked(j, nb);
+  if (ok.empty()) return false;
+  for (size_t r = 1; r < ok.size(); ++r) {
+    if (!Conflicts(ok[0], ok[r])) continue;
+    if (ok[r].cost < ok[0].cost + o_.ambiguity_margin) return false;
+    break;
+  }
+  Apply(j, nb, ok[0]);
+  *cost += ok[0].cost;
+  return true;
+}
+
+void StructureLabeller::Reset() {
+  const int J = skel_.num_joints();
+  label_cand_.assign(nl_, -1);
+  taken_.assign(cand_.size(), 0);
+  state_.assign(J, 0);
+  pose_.assign(J, {});
+}
+
+// From the matched anchor, repeatedly the largest untried segment next to a matched
+// one. Returns the cost of the whole match: the segments' costs, and kUnmatchedCost for
+// every segment left unmatched.
+double StructureLabeller::Grow(const std::vector<int>& order) {
+  constexpr double kUnmatchedCost = 30.0;  // about a match at every gate's edge
+  const int J = skel_.num_joints();
+  double cost = 0;
+  for (bool progress = true; progress;) {
+    progress = false;
+    for (int j : order) {
+      if (state_[j] != 0) continue;
+      const int p = skel_.joints[j].parent;
+      int nb = p >= 0 && state_[p] == 1 ? p : -1;
+      for (int k = 0; k < J && nb < 0; ++k)
+        if (skel_.joints[k].parent == j && state_[k] == 1) nb = k;
+      if (nb < 0) continue;
+      if (!MatchSegment(j, nb, &cost)) state_[j] = 2;
+      progress = true;
+      break;
+    }
+  }
+  for (int j : order) cost += state_[j] == 1 ? 0 : kUnmatchedCost;
+  return cost;
+}
+
+// Markers of matched segments left without a trajectory (absent from the match, or not
+// rigid enough with the rest: a shoulder marker rides the shoulder blade, not the upper
+// arm) take the free candidate nearest their posed template position, if it is near
+// and no other is nearly as near.
+void StructureLabeller::LabelLeftovers() {
+  const int N = static_cast<int>(cand_.size()), F = static_cast<int>(frames_.size());
+  constexpr double kRunnerUp = 1.5;  // the second nearest must be this much farther
+  for (bool progress = true; progress;) {
+    progress = false;
+    struct M {
+      double d;
+      int l, c;
+    };
+    std::vector<M> ms;
+    for (int l = 0; l < nl_; ++l) {
+      if (label_cand_[l] >= 0 || seg_of_[l] < 0 || state_[seg_of_[l]] != 1) continue;
+      for (int c = 0; c < N; ++c) {
+        if (taken_[c]) continue;
+        std::vector<double> d;
+        for (int fi = 0; fi < F; ++fi) {
+          const Pose& q = pose_[seg_of_[l]][fi];
+          if (q.valid && Has(c, fi)) d.push_back((q.R * (scale_ * tmpl_[l]) + q.t - P(c, fi)).norm());
+        }
+        if (d.size() >= std::max<size_t>(3, F / 4)) ms.push_back({Median(d), l, c});
+      }
+    }
+    std::sort(ms.begin(), ms.end(), [](const M& a, const M& b) { return a.d < b.d; });
+    for (const M& m : ms) {
+      if (m.d > o_.leftover_gate) break;
+      bool clear = true;
+      for (const M& r : ms)
+        if (&r != &m && (r.l == m.l) != (r.c == m.c) && r.d < kRunnerUp * m.d) clear = false;
+      if (!clear) continue;
+      label_cand_[m.l] = m.c;
+      taken_[m.c] = 1;
+      progress = true;
+      break;
+    }
+  }
+}
+
+std::vector<int> StructureLabeller::Run(LabelSummary* s) {
+  const int J = skel_.num_joints();
+  Reset();
+  std::vector<int> order;  // segments carrying markers, most markers first
+  for (int j = 0; j < J; ++j)
+    if (!seg_labels_[j].empty()) order.push_back(j);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return seg_labels_[a].size() > seg_labels_[b].size(); });
+  // The anchor: the largest segment, of four markers at least (three could be matched
+  // by chance, and a limb's three match its mirror twin as well), whose best match is
+  // clearly better than any rival.
+  constexpr size_t kAnchorMarkers = 4;
+  int anchor = -1;
+  Candidate chosen;
+  for (int j : order) {
+    if (seg_labels_[j].size() < kAnchorMarkers) break;
+    const std::vector<Candidate> ranked = Ranked(j, -1);
+    if (ranked.empty()) continue;
+    bool clear = true;
+    for (size_t r = 1; r < ranked.size(); ++r)
+      if (Conflicts(ranked[0], ranked[r])) {
+        clear = ranked[r].cost >= ranked[0].cost + o_.ambiguity_margin;
+        break;
+      }
+    if (!clear) continue;
+    anchor = j;
+    chosen = ranked[0];
+    break;
+  }
+  Reset();
+  if (anchor < 0) return std::vector<int>(tracks_.size(), -1);
+  Apply(anchor, -1, chosen);
+  Grow(order);
+  LabelLeftovers();
+  std::vector<int> out(tracks_.size(), -1);
+  for (int l = 0; l < nl_; ++l)
+    if (label_cand_[l] >= 0) out[cand_[label_cand_[l]]] = l;
+  s->structure_frame = w0_;
+  s->structure_scale = scale_;
+  s->structure_segments = static_cast<int>(std::count(state_.begin(), state_.end(), 1));
+  return out;
+}
+
+int StructureLabeller::Reacquire(std::vector<Track>* tracks_in, int num_frames) const {
+  std::vector<Track>& tracks = *tracks_in;
+  const int J = skel_.num_joints(), F = static_cast<int>(frames_.size());
+  // Each label's place on its segment, in the segment's template frame: measured over
+  // the window where possible, else the template's.
+  std::vector<Eigen::Vector3d> place(nl_);
+  for (int l = 0; l < nl_; ++l) {
+    place[l] = scale_ * tmpl_[l];
+    const int j = seg_of_[l], c = label_cand_[l];
+    if (j < 0 || c < 0 || state_[j] != 1) continue;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (int fi = 0; fi < F; ++fi) {
+      const Pose& q = pose_[j][fi];
+      if (!q.valid || !Has(c, fi)) continue;
+      sum += q.R.transpose() * (P(c, fi) - q.t);
+      ++n;
+    }
+    if (n > 0) place[l] = sum / n;
+  }
+  std::vector<std::vector<int>> of_label(nl_);
+  for (size_t i = 0; i < tracks.size(); ++i)
+    if (tracks[i].label >= 0) of_label[tracks[i].label].push_back(static_cast<int>(i));
+  // Segment poses over the whole take, parents first.
+  std::vector<std::vector<Pose>> pose(J, std::vector<Pose>(num_frames));
+  for (int f = 0; f < num_frames; ++f)
+    for (int j = 0; j < J; ++j) {
+      if (seg_labels_[j].empty() || state_[j] != 1) continue;
+      std::vector<Eigen::Vector3d> src, dst;
+      for (int l : seg_labels_[j])
+        for (int i : of_label[l])
+          if (tracks[i].has(f)) {
+            src.push_back(place[l]);
+            dst.push_back(tracks[i].pos[f - tracks[i].start]);
+          }
+      const int p = skel_.joints[j].parent;
+      if (p >= 0 && pose[p][f].valid) {
+        const Eigen::Vector3d lp = LinkPoint(j, p);
+        src.push_back(lp);
+        dst.push_back(pose[p][f].R * lp + pose[p][f].t);
+      }
+      pose[j][f] = FitPoints(src, dst).pose;
+    }
+  struct M {
+    double d;
+    int track, l;
+  };
+  std::vector<M> ms;
+  for (size_t i = 0; i < tracks.size(); ++i) {
+    const Track& T = tracks[i];
+    if (T.label >= 0) continue;
+    for (int l = 0; l < nl_; ++l) {
+      const int j = seg_of_[l];
+      if (j < 0 || state_[j] != 1) continue;
+      std::vector<double> d;
+      for (int f = T.start; f < T.end(); ++f)
+        if (T.has(f) && pose[j][f].valid) d.push_back((pose[j][f].R * place[l] + pose[j][f].t - T.pos[f - T.start]).norm());
+      if (d.size() * 2 >= size_t(T.samples()) && d.size() >= 3) ms.push_back({Median(d), static_cast<int>(i), l});
+    }
+  }
+  std::sort(ms.begin(), ms.end(), [](const M& a, const M& b) { return a.d < b.d; });
+  constexpr double kRunnerUp = 1.5;  // the next label of the same track must be this much farther
+  int labelled = 0;
+  for (const M& m : ms) {
+    if (m.d > o_.leftover_gate) break;
+    Track& T = tracks[m.track];
+    if (T.label >= 0) continue;
+    bool clear = true;
+    for (const M& r : ms)
+      if (r.track == m.track && r.l != m.l && r.d < kRunnerUp * m.d) clear = false;
+    // The label must be free over the whole track.
+    for (int h : of_label[m.l])
+      for (int f = std::max(T.start, tracks[h].start); f < std::min(T.end(), tracks[h].end()) && clear; ++f)
+        if (T.has(f) && tracks[h].has(f)) clear = false;
+    if (!clear) continue;
+    T.label = m.l;
+    of_label[m.l].push_back(m.track);
+    ++labelled;
+  }
+  return labelled;
+}
+
+std::vector<Eigen::Vector3d> StructureLabeller::Reference(int* frame) const {
+  std::vector<Eigen::Vector3d> ref(nl_, MissingPoint());
+  int best = 0, best_n = -1;
+  for (size_t fi = 0; fi < frames_.size(); ++fi) {
+    int n = 0;
+    for (int l = 0; l < nl_; ++l) n += label_cand_[l] >= 0 && Has(label_cand_[l], static_cast<int>(fi));
+    if (n > best_n) {
+      best_n = n;
+      best = static_cast<int>(fi);
+    }
+  }
+  *frame = frames_.empty() ? -1 : frames_[best];
+  if (frames_.empty()) return ref;
+  for (int l = 0; l < nl_; ++l) {
+    if (label_cand_[l] >= 0 && Has(label_cand_[l], best)) {
+      ref[l] = P(label_cand_[l], best);
+    } else if (seg_of_[l] >= 0 && state_[seg_of_[l]] == 1 && pose_[seg_of_[l]][best].valid) {
+      const Pose& q = pose_[seg_of_[l]][best];
+      ref[l] = q.R * (scale_ * tmpl_[l]) + q.t;
+    }
+  }
+  return ref;
+}
+
 }  // namespace
 
 MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, double fps,
@@ -321,7 +1039,6 @@ MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, do
   for (const auto& q : tmpl)
     if (!std::isnan(q.x())) fit_tmpl.push_back(q);
   std::vector<Eigen::Vector3d> ref(nl);  // each label's position at the T-pose frame
-  std::vector<int> label_busy_until(nl, -1);  // frame up to which a track holds the label
   if (best_f >= 0 && best_n >= 4 && fit_tmpl.size() >= 4) {
     const auto pts = points_at(best_f, &ids);
     const Fit fit = FitTemplate(fit_tmpl, pts);
@@ -358,11 +1075,28 @@ MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, do
       if (m[l] < 0) continue;
       Track& T = tracks[ids[m[l]]];
       T.label = l;
-      label_busy_until[l] = T.end();
       ref[l] = pts[m[l]];
       ++s.labelled_tracks;
     }
     if (!s.fit_accepted) s.tpose_frame = -1;
+  }
+  // Labels are carried forward from here: the T-pose frame, or the structure window.
+  int prop_from = s.tpose_frame;
+  std::unique_ptr<StructureLabeller> sl;
+  if (!s.fit_accepted && o.structure) {
+    sl = std::make_unique<StructureLabeller>(tracks, num_frames, fps, ms, skel, o);
+    const std::vector<int> lab = sl->Run(&s);
+    for (size_t i = 0; i < tracks.size(); ++i) {
+      if (lab[i] < 0) continue;
+      tracks[i].label = lab[i];
+      ++s.labelled_tracks;
+    }
+    if (s.labelled_tracks > 0) {
+      s.structure = true;
+      int ref_frame;
+      ref = sl->Reference(&ref_frame);
+      prop_from = sl->window_start();
+    }
   }
   // Markers on the same segment move rigidly with each other.
   std::vector<std::vector<int>> same_segment(nl);
@@ -370,78 +1104,29 @@ MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, do
     for (int b = 0; b < nl; ++b)
       if (a != b && ms.markers[a].segment == ms.markers[b].segment) same_segment[a].push_back(b);
 
-  if (s.tpose_frame >= 0) {
-    // Where each labelled marker is at each frame (NaN if not seen), built as we go.
-    std::vector<Eigen::Vector3d> cur(nl), last_seen(nl, MissingPoint());
-    std::vector<int> last_seen_f(nl, -1);
-    std::vector<std::vector<Eigen::Vector3d>> last_seen_all(nl);  // all labels at that time
-    std::vector<std::vector<int>> starting(num_frames);
-    for (size_t i = 0; i < tracks.size(); ++i)
-      if (tracks[i].label < 0 && tracks[i].start > s.tpose_frame && tracks[i].start < num_frames)
-        starting[tracks[i].start].push_back(static_cast<int>(i));
-    std::vector<int> holder(nl, -1);
-    for (size_t i = 0; i < tracks.size(); ++i)
-      if (tracks[i].label >= 0) holder[tracks[i].label] = static_cast<int>(i);
-    for (int f = s.tpose_frame; f < num_frames; ++f) {
-      for (int l = 0; l < nl; ++l) {
-        cur[l] = MissingPoint();
-        const int h = holder[l];
-        if (h >= 0 && tracks[h].has(f)) cur[l] = tracks[h].pos[f - tracks[h].start];
+  if (prop_from >= 0) {
+    // From the structure, tracks are first labelled by their whole course (below), then
+    // by their start.
+    // Each pass poses the segments over more of the take.
+    for (int n = 1, pass = 0; s.structure && n > 0 && pass < 20; ++pass) s.relabelled_tracks += n = sl->Reacquire(&tracks, num_frames);
+    // From the structure, a neighbour's motion is not trusted (the markers the window
+    // did not see are the ones hardest to follow).
+    s.relabelled_tracks += Propagate(&tracks, num_frames, prop_from, ref, same_segment, nl, o.gate, !s.structure);
+    if (s.structure) {
+      // The structure window need not open the take: labels are carried backwards too,
+      // over the tracks reversed in time.
+      std::vector<Track> rev(tracks.size());
+      for (size_t i = 0; i < tracks.size(); ++i) {
+        const Track& T = tracks[i];
+        Track& R = rev[i];
+        R.start = num_frames - T.end();
+        R.pos.assign(T.pos.rbegin(), T.pos.rend());
+        R.label = T.label;
       }
-      if (!starting[f].empty()) {
-        // Predict every label that no live track holds.
-        std::vector<int> missing;
-        std::vector<Eigen::Vector3d> pred;
-        for (int l = 0; l < nl; ++l) {
-          if (label_busy_until[l] > f) continue;
-          Eigen::Vector3d p = MissingPoint();
-          std::vector<Eigen::Vector3d> a, b;
-          for (int k : same_segment[l])
-            if (!std::isnan(cur[k].x())) {
-              a.push_back(ref[k]);
-              b.push_back(cur[k]);
-            }
-          if (a.size() >= 3) {
-            Eigen::Matrix3d R;
-            Eigen::Vector3d t;
-            FitRigid(a, b, &R, &t);
-            p = R * ref[l] + t;
-          } else if (last_seen_f[l] >= 0) {
-            // Follow the labelled marker that was nearest when this one was last seen.
-            double bd = std::numeric_limits<double>::infinity();
-            for (int k = 0; k < nl; ++k) {
-              if (k == l || std::isnan(cur[k].x()) || std::isnan(last_seen_all[l][k].x())) continue;
-              const double d = (last_seen_all[l][k] - last_seen[l]).norm();
-              if (d < bd) {
-                bd = d;
-                p = last_seen[l] + (cur[k] - last_seen_all[l][k]);
-              }
-            }
-          }
-          if (std::isnan(p.x())) continue;
-          missing.push_back(l);
-          pred.push_back(p);
-        }
-        std::vector<Eigen::Vector3d> starts;
-        for (int i : starting[f]) starts.push_back(tracks[i].pos[0]);
-        const std::vector<int> m = Assign(pred, starts, o.gate);
-        for (size_t k = 0; k < missing.size(); ++k) {
-          if (m[k] < 0) continue;
-          const int l = missing[k];
-          Track& T = tracks[starting[f][m[k]]];
-          T.label = l;
-          holder[l] = starting[f][m[k]];
-          label_busy_until[l] = T.end();
-          cur[l] = T.pos[0];
-          ++s.relabelled_tracks;
-        }
-      }
-      for (int l = 0; l < nl; ++l)
-        if (!std::isnan(cur[l].x())) {
-          last_seen[l] = cur[l];
-          last_seen_f[l] = f;
-          last_seen_all[l] = cur;
-        }
+      s.relabelled_tracks += Propagate(&rev, num_frames, 0, ref, same_segment, nl, o.gate, false);
+      for (size_t i = 0; i < tracks.size(); ++i) tracks[i].label = rev[i].label;
+      // What the start of a track cannot tell, its whole course can.
+      s.relabelled_tracks += sl->Reacquire(&tracks, num_frames);
     }
   }
   // Assemble: labelled first, then unlabelled tracks long enough to keep.

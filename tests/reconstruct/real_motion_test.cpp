@@ -4,6 +4,7 @@
 // run by default; the whole trials carry the ctest label `long`.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <tuple>
@@ -61,14 +62,15 @@ RealRun RenderAndReconstruct(const std::string& path, double start_s, double sec
       "seen by 2+ reconstructed %.3f %% (%ld/%ld), ghosts %ld samples (longest %d frames), "
       "labelled correct %.3f %% (%ld/%ld), swaps %d, trajectories %d labelled + %d unlabelled, "
       "true markers followed %d/%d; labelled at frame %d (fit %.1f mm, %.0f %% of the template found, "
-      "%s, %s)\n",
+      "%s, %s); from the structure: %s (window at frame %d, %d segments, scale %.2f)\n",
       path.c_str(), start_s, F, s.rms_mm, s.oracle_rms_mm, s.rms_vs_oracle, s.max_mm, s.coverage_pct,
       s.seen2_reconstructed, s.seen2, s.ghost_samples, s.longest_ghost_frames, s.label_correct_pct,
       s.labelled_correct, s.labelled_samples, s.swaps, s.labelled_trajectories, s.unlabelled_trajectories,
       s.true_markers_followed, placed.num_markers(), r.summary.label.tpose_frame,
       1000 * r.summary.label.tpose_fit_rms, 100 * r.summary.label.fit_fraction,
       r.summary.label.articulated ? "articulated" : "rigid",
-      r.summary.label.fit_accepted ? "accepted" : "rejected");
+      r.summary.label.fit_accepted ? "accepted" : "rejected", r.summary.label.structure ? "yes" : "no",
+      r.summary.label.structure_frame, r.summary.label.structure_segments, r.summary.label.structure_scale);
   return r;
 }
 
@@ -79,9 +81,11 @@ void ExpectReconstructionFigures(const TruthScore& s) {
   EXPECT_LE(s.longest_ghost_frames, kMaxGhostFrames);
 }
 
-// 85_02 does not start in a T-pose and the articulated start-up fit does not yet find
-// 90 % of the template on it (see docs/reconstruction.md, "Real motion"): the labeller
-// must then label nothing rather than label wrongly.
+// 85_02 does not start in a T-pose and the articulated start-up fit does not find 90 %
+// of the template on it; the labelling from the segment structure finds no segment
+// either, the built-in template's distances being too far from this subject's (see
+// docs/reconstruction.md, "Real motion"): the labeller must then label nothing rather
+// than label wrongly.
 void ExpectNoWrongLabels(const TruthScore& s) {
   EXPECT_EQ(s.labelled_correct, s.labelled_samples);
   EXPECT_LE(s.swaps, kMaxSwaps);
@@ -96,18 +100,67 @@ TEST(RealMotion, Cmu85_02Excerpt) {
   ExpectNoWrongLabels(r.score);
 }
 
-// Vicon.c3d's 51 markers sit as close as 19 mm: merged images make points between
-// markers. Measured on this excerpt: 0.42 mm RMS (3.1x the true correspondences),
-// 99.36 % coverage, a ghost of 17 frames, so the 0.3 mm / 1.2x / 99.5 % / 2-frame goals
-// are missed here; these bounds hold the measured level against regressions.
-constexpr double kViconMaxRmsMm = 0.5;
-constexpr double kViconMinCoveragePct = 99.0;
-constexpr int kViconMinFollowed = 40;  // of 51 true markers, one trajectory for 95 %
+// Why the structure labelling finds no segment on 85_02: its same-segment markers are
+// rigid, but at distances far from the built-in template's (printed per pair). Measured
+// over the whole take: standard deviations up to 14.4 mm (LSHO-LELB), means 0.68x
+// (CLAV-C7) to 2.1x (LWRA-LWRB) the template's.
+constexpr double kCmuMaxSameSegmentSdMm = 15.0;
+constexpr double kCmuMaxTemplateRatio = 2.0;  // some pair is at least this far off
+
+TEST(RealMotion, Cmu85_02DistancesAgainstTheTemplate) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const std::string path = data + "/c3d/cmu-85_02.c3d";
+  const MarkerTrajectories t = synth::PlaceInStudio(ReadC3d(path), {}, path);
+  const MarkerSet ms = BuiltinMarkerSet();
+  const Skeleton sk = BuiltinSkeleton();
+  std::vector<double> zero(sk.num_channels(), 0.0);
+  std::vector<Eigen::Isometry3d> T;
+  sk.ForwardKinematics(zero.data(), &T);
+  double max_sd = 0, max_ratio = 0, min_ratio = 1e9;
+  for (size_t a = 0; a < ms.markers.size(); ++a)
+    for (size_t b = a + 1; b < ms.markers.size(); ++b) {
+      const MarkerDef &A = ms.markers[a], &B = ms.markers[b];
+      if (A.segment != B.segment) continue;
+      const int ka = t.Find(A.name), kb = t.Find(B.name), j = sk.Find(A.segment);
+      ASSERT_GE(ka, 0);
+      ASSERT_GE(kb, 0);
+      double sum = 0, sum2 = 0;
+      int n = 0;
+      for (int f = 0; f < t.num_frames; ++f) {
+        if (!t.valid(f, ka) || !t.valid(f, kb)) continue;
+        const double d = (t.at(f, ka) - t.at(f, kb)).norm();
+        sum += d;
+        sum2 += d * d;
+        ++n;
+      }
+      ASSERT_GT(n, 0);
+      const double mean = sum / n, sd = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
+      const double tmpl = (T[j] * A.offset_in_segment - T[j] * B.offset_in_segment).norm();
+      std::printf("%-12s %s-%s: mean %.1f mm, sd %.1f mm, template %.1f mm (%.2fx)\n", A.segment.c_str(),
+                  A.name.c_str(), B.name.c_str(), 1000 * mean, 1000 * sd, 1000 * tmpl, mean / tmpl);
+      max_sd = std::max(max_sd, 1000 * sd);
+      max_ratio = std::max(max_ratio, mean / tmpl);
+      min_ratio = std::min(min_ratio, mean / tmpl);
+    }
+  std::printf("same-segment pairs: sd up to %.1f mm, mean / template %.2f to %.2f\n", max_sd, min_ratio, max_ratio);
+  EXPECT_LT(max_sd, kCmuMaxSameSegmentSdMm);
+  EXPECT_GT(max_ratio, kCmuMaxTemplateRatio);
+}
+
+// Vicon.c3d's 51 markers sit as close as 19 mm, and their images touch in some views;
+// the detector splits such blobs (detect_test.cpp). Measured on this excerpt: 0.092 mm
+// RMS (1.18x the true correspondences), 99.85 % coverage, 47 of 51 followed, the longest
+// ghost 5 frames (the 2-frame goal is missed there). The 3D and coverage bounds are the
+// goals of the default session; the whole take reaches 0.131 mm but 1.69x (missed).
+constexpr double kViconMaxRmsMm = kMaxRmsMm;
+constexpr double kViconMinCoveragePct = kMinCoveragePct;
+constexpr int kViconMinFollowed = 45;  // of 51 true markers, one trajectory for 95 %
 
 TEST(RealMotion, ViconWithoutTemplateUnlabelled) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   const RealRun r = RenderAndReconstruct(data + "/c3d/Vicon.c3d", 0.0, 2.0);
   EXPECT_LT(r.score.rms_mm, kViconMaxRmsMm);
+  EXPECT_LT(r.score.rms_vs_oracle, kMaxRatioToOracle);
   EXPECT_GE(r.score.coverage_pct, kViconMinCoveragePct);
   EXPECT_GE(r.score.true_markers_followed, kViconMinFollowed);
   EXPECT_EQ(r.score.labelled_samples, 0);  // nothing to label with
