@@ -16,10 +16,11 @@ option(MOCAP_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(MOCAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(MOCAP_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(MOCAP_PCH "Precompile the heavy system headers of each target" ON)
-# Test binaries and the CLI are compiled a few files per translation unit: their files
-# share most headers and template instantiations (GoogleTest, CLI11, Eigen), and this
-# takes a third off their compile time. Their file-local names are kept unique for it.
-option(MOCAP_UNITY "Unity-build the test binaries and the CLI" ON)
+# Test binaries are compiled six files per translation unit: their files share most
+# headers and template instantiations (GoogleTest, Eigen). Their file-local names are
+# kept unique for it. (The CLI is not: its files' file-local helpers share names with
+# the pipeline library's, and a unity build would let overload resolution pick either.)
+option(MOCAP_UNITY "Unity-build the test binaries" ON)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

@@ -14,7 +14,4 @@ add_executable(mocap ${_cli_src})
 target_link_libraries(mocap PRIVATE mocap_pipeline CLI11::CLI11)
 target_compile_options(mocap PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-restrict)
 mocap_precompile(mocap <CLI/CLI.hpp>)  # CLI11 is header-only and the heaviest parse here
-if(MOCAP_UNITY)
-  set_target_properties(mocap PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 7)
-endif()
 install(TARGETS mocap RUNTIME DESTINATION bin)

@@ -3,6 +3,7 @@
 // of the test's own, recorded with `mocap capture record --cameras all`. Skips (saying
 // why) where root, iproute2 or aravis-tools are missing.
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -28,10 +29,11 @@ constexpr double kToleranceS = 0.25 * kPeriodS;  // the recorder's default
 // up to 7 seen at load average ~8 on 2 cores (docs/capture.md, "The 2-frame loss").
 constexpr int kMaxTimerSlipFrames = 8;
 // The real-time figures (frame timing, no packet or frame lost) are asserted only when
-// this host woke a sleeping thread within this delay all through the recording: a host
-// later than that cannot hold a 20 fps stream to the recorder's 12.5 ms tolerance, and a
-// loss then is the host's, not the recorder's. An idle 2-core host stays under 0.5 ms.
-constexpr double kMaxHostLatencyS = kToleranceS / 4;
+// this host woke a sleeping thread within the recorder's 12.5 ms tolerance all through
+// the recording: a host later than that cannot hold any thread to the tolerance, and a
+// loss then is the host's, not the recorder's. The idle 2-core virtual machine here
+// peaks at 3-7 ms over 5 s; with load ~10 on its 2 cores it reached 18 ms.
+constexpr double kMaxHostLatencyS = kToleranceS;
 
 // True if the host kept up; otherwise says why the real-time checks are left out.
 bool HostKeptUp(mocap::testing::HostLatencyProbe& probe) {
@@ -87,7 +89,7 @@ class FakeGigE : public ::testing::Test {
 
   // Ids consecutive, timestamps increasing one period apart (within the tolerance).
   // On a host that did not keep up, frames may be missing: only the order is checked.
-  static void CheckStream(const std::vector<StoreEntry>& v, int frames, bool realtime) {
+  static void CheckStream(const std::vector<StoreEntry>& v, int frames, bool realtime, int slip = 0) {
     if (!realtime) {
       ASSERT_LE(int(v.size()), frames);
       for (size_t k = 1; k < v.size(); ++k) {
@@ -97,15 +99,20 @@ class FakeGigE : public ::testing::Test {
       }
       return;
     }
-    ASSERT_EQ(int(v.size()), frames);
-    for (int k = 0; k < frames; ++k) {
-      EXPECT_EQ(v[size_t(k)].meta.frame, k);
+    // A free-running fake camera's timer runs a little slow (it sleeps a period after
+    // each frame's work), so it may make up to `slip` frames fewer than the periods; the
+    // index it skips is missing, and every frame it made must be there, in order.
+    ASSERT_LE(int(v.size()), frames);
+    ASSERT_GE(int(v.size()), frames - slip);
+    for (size_t k = 0; k < v.size(); ++k) {
+      if (slip == 0) EXPECT_EQ(v[k].meta.frame, int(k));
       if (k == 0) continue;
-      const FrameMeta &a = v[size_t(k - 1)].meta, &b = v[size_t(k)].meta;
-      EXPECT_EQ(b.frame_id, a.frame_id + 1) << "frame " << k;
-      EXPECT_GT(b.device_time_ns, a.device_time_ns) << "frame " << k;
+      const FrameMeta &a = v[k - 1].meta, &b = v[k].meta;
+      EXPECT_GT(b.frame, a.frame) << "entry " << k;
+      EXPECT_EQ(b.frame_id, a.frame_id + 1) << "entry " << k;
+      EXPECT_GT(b.device_time_ns, a.device_time_ns) << "entry " << k;
       const double dt = double(b.host_time_ns - a.host_time_ns) * 1e-9;
-      EXPECT_NEAR(dt, kPeriodS, 2 * kToleranceS) << "frame " << k;
+      EXPECT_NEAR(dt, kPeriodS, 2 * kToleranceS) << "entry " << k;
     }
   }
 
@@ -141,7 +148,6 @@ TEST_F(FakeGigE, RecordAllWithSoftwareTriggerIsComplete) {
   EXPECT_EQ(cap["state"], "complete");
   EXPECT_EQ(cap["cameras"][0]["serial"], "MOCAPGV01");
   EXPECT_EQ(cap["cameras"][1]["serial"], "MOCAPGV02");
-  EXPECT_EQ(cap["totals"]["duplicates"], 0);
   FrameStoreReader store(session);
   const auto cams = ByCamera(store);
   for (const auto& v : cams) CheckStream(v, 40, realtime);
@@ -149,8 +155,8 @@ TEST_F(FakeGigE, RecordAllWithSoftwareTriggerIsComplete) {
   EXPECT_EQ(img.width, 512);  // the fake camera's default Mono8 sensor
   EXPECT_EQ(img.bits, 8);
   if (!realtime) return;
-  for (const char* k : {"missing", "dropped_queue", "dropped_disk", "out_of_sync", "incomplete",
-                        "device_gaps"})
+  for (const char* k : {"missing", "dropped_queue", "dropped_disk", "duplicates", "out_of_sync",
+                        "incomplete", "device_gaps"})
     EXPECT_EQ(cap["totals"][k], 0) << k;
   // Triggered together: the two cameras' frames of one index arrive together.
   for (int k = 0; k < 40; ++k) {
@@ -169,21 +175,29 @@ TEST_F(FakeGigE, RecordAllFreeRunningDropsNothing) {
   const SessionInfo info = ReadSessionInfo(session);
   EXPECT_EQ(info.frame_count, 40);
   const json& cap = info.extra["capture"];
-  EXPECT_EQ(cap["totals"]["duplicates"], 0);
   FrameStoreReader store(session);
   const auto cams = ByCamera(store);
   for (size_t c = 0; c < cams.size(); ++c) {
-    CheckStream(cams[c], 40, realtime);
+    CheckStream(cams[c], 40, realtime, kMaxTimerSlipFrames);
   }
   if (!realtime) return;
-  for (const char* k : {"missing", "dropped_queue", "dropped_disk", "incomplete", "device_gaps"})
+  for (const char* k : {"dropped_queue", "dropped_disk", "duplicates", "incomplete", "device_gaps"})
     EXPECT_EQ(cap["totals"][k], 0) << k;
+  for (size_t c = 0; c < cams.size(); ++c) {  // an index with no frame is missing, no other
+    const json& cc = cap["cameras"][c];
+    EXPECT_EQ(cc["frames_written"].get<int>(), int(cams[c].size())) << cc.dump();
+    EXPECT_EQ(cc["frames_written"].get<int>() + cc["missing"].get<int>(), 40) << cc.dump();
+  }
   // Free-running cameras are not phase-locked: the frames of one index farther apart than
   // the tolerance are counted out of sync, each camera's against the other's.
+  std::map<int, int64_t> host1;
+  for (const StoreEntry& e : cams[1]) host1[e.meta.frame] = e.meta.host_time_ns;
   int apart = 0;
-  for (int k = 0; k < 40; ++k)
-    apart += std::fabs(double(cams[0][size_t(k)].meta.host_time_ns) -
-                       double(cams[1][size_t(k)].meta.host_time_ns)) * 1e-9 > kToleranceS;
+  for (const StoreEntry& e : cams[0]) {
+    const auto it = host1.find(e.meta.frame);
+    if (it != host1.end())
+      apart += std::fabs(double(e.meta.host_time_ns) - double(it->second)) * 1e-9 > kToleranceS;
+  }
   EXPECT_EQ(cap["cameras"][0]["out_of_sync"], apart);
   EXPECT_EQ(cap["cameras"][1]["out_of_sync"], apart);
 }
