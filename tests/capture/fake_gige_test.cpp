@@ -99,9 +99,9 @@ class FakeGigE : public ::testing::Test {
       }
       return;
     }
-    // A free-running fake camera's timer runs a little slow (it sleeps a period after
-    // each frame's work), so it may make up to `slip` frames fewer than the periods; the
-    // index it skips is missing, and every frame it made must be there, in order.
+    // A free-running fake camera's timer runs a little slow (38 frames in 40 periods
+    // seen on an idle host), so it may make up to `slip` frames fewer than the periods;
+    // the index it skips is missing, and every frame it made must be there, in order.
     ASSERT_LE(int(v.size()), frames);
     ASSERT_GE(int(v.size()), frames - slip);
     for (size_t k = 0; k < v.size(); ++k) {
