@@ -56,19 +56,39 @@ void LoadCmuTrial(const std::string& data, int amc_frames, Skeleton* cmu, Motion
   AsfAmcToMotion(asf, amc, AsfConvertOptions{}, cmu, trial);
 }
 
+// The trial with the built-in marker set placed on the CMU skeleton and a T-pose
+// lead-in (the trial starts at frame `first` of `take`).
+struct CmuStudioTake {
+  Skeleton cmu, builtin;
+  MarkerSet builtin_ms;
+  synth::TransferredBody body;
+  Motion take;
+  int first = 0;
+  synth::LeadInOptions lead;
+};
+
+CmuStudioTake MakeCmuStudioTake(const std::string& data, int amc_frames) {
+  CmuStudioTake st;
+  Motion trial;
+  LoadCmuTrial(data, amc_frames, &st.cmu, &trial);
+  st.builtin = BuiltinSkeleton();
+  st.builtin_ms = BuiltinMarkerSet();
+  st.body = synth::TransferBody(st.builtin, st.builtin_ms, BuiltinCapsules(), st.cmu, synth::BuiltinToCmuJointMap());
+  st.take = synth::WithTposeLeadIn(st.cmu, st.body, trial, st.lead);
+  st.first = synth::LeadInFrames(trial, st.lead);
+  return st;
+}
+
 // Runs the first `amc_frames` frames of the trial (all when 0) through the pipeline,
 // calibrating from `max_frames` frames of the take (0: the calibration's default).
 TakeResult RunCmuTake(const std::string& data, int amc_frames, int max_frames) {
-  Skeleton cmu;
-  Motion trial;
-  LoadCmuTrial(data, amc_frames, &cmu, &trial);
-  const Skeleton builtin = BuiltinSkeleton();
-  const MarkerSet builtin_ms = BuiltinMarkerSet();
-  const auto map = synth::BuiltinToCmuJointMap();
-  const synth::TransferredBody body = synth::TransferBody(builtin, builtin_ms, BuiltinCapsules(), cmu, map);
-  const synth::LeadInOptions lead;
-  const Motion take = synth::WithTposeLeadIn(cmu, body, trial, lead);
-  const int first = synth::LeadInFrames(trial, lead);
+  const CmuStudioTake st = MakeCmuStudioTake(data, amc_frames);
+  const Skeleton &cmu = st.cmu, &builtin = st.builtin;
+  const MarkerSet& builtin_ms = st.builtin_ms;
+  const synth::TransferredBody& body = st.body;
+  const Motion& take = st.take;
+  const int first = st.first;
+  const synth::LeadInOptions& lead = st.lead;
   const synth::SynthTruth truth = synth::MakeTakeTruth(cmu, body, take, synth::StudioOptions{}, synth::RenderOptions{});
 
   // Render and detect every camera's frames, reconstruct and label with the template.
@@ -195,15 +215,13 @@ struct Diagnosis {
 };
 
 Diagnosis DiagnoseOnTrueMarkers(const std::string& data, int amc_frames, int max_frames) {
-  Skeleton cmu;
-  Motion trial;
-  LoadCmuTrial(data, amc_frames, &cmu, &trial);
-  const Skeleton builtin = BuiltinSkeleton();
-  const MarkerSet builtin_ms = BuiltinMarkerSet();
-  const auto body = synth::TransferBody(builtin, builtin_ms, BuiltinCapsules(), cmu, synth::BuiltinToCmuJointMap());
-  const synth::LeadInOptions lead;
-  const Motion take = synth::WithTposeLeadIn(cmu, body, trial, lead);
-  const int first = synth::LeadInFrames(trial, lead);
+  const CmuStudioTake st = MakeCmuStudioTake(data, amc_frames);
+  const Skeleton &cmu = st.cmu, &builtin = st.builtin;
+  const MarkerSet& builtin_ms = st.builtin_ms;
+  const synth::TransferredBody& body = st.body;
+  const Motion& take = st.take;
+  const int first = st.first;
+  const synth::LeadInOptions& lead = st.lead;
   const MarkerTrajectories markers = synth::MarkerTrajectoriesOf(cmu, body.markerset, take);
   const int J = builtin.num_joints(), F = take.num_frames;
   std::vector<Eigen::Isometry3d> Tpose;
