@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <string>
 
+#include <unistd.h>
+
 namespace mocap::testing {
 
 // The public sample data folder (../shared/data), or "" when it is not there.
@@ -24,7 +26,7 @@ class TempDir {
  public:
   explicit TempDir(const std::string& tag) {
     path_ = std::filesystem::path(MOCAP_TEST_BINARY_DIR) / "tmp" /
-            (tag + "-" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "-" +
+            (tag + "-" + std::to_string(::getpid()) + "-" +
              std::to_string(reinterpret_cast<uintptr_t>(this) % 1000003));
     std::filesystem::remove_all(path_);
     std::filesystem::create_directories(path_);

@@ -7,6 +7,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <unistd.h>
+
 #include "apps/pipeline/demo.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
@@ -102,7 +104,12 @@ struct CliRun {
 };
 
 CliRun Cli(const std::string& args) {
-  const std::string base = (fs::path(MOCAP_TEST_BINARY_DIR) / "cli-out").string();
+  // ctest runs the tests of this file as separate processes side by side: each run gets
+  // its own output files, named by process and call, or they read each other's output.
+  static int calls = 0;
+  const std::string base = (fs::path(MOCAP_TEST_BINARY_DIR) /
+                            ("cli-out-" + std::to_string(::getpid()) + "-" + std::to_string(calls++)))
+                               .string();
   const std::string cmd = std::string(MOCAP_CLI) + " " + args + " >" + base + ".stdout 2>" + base + ".stderr";
   const int rc = std::system(cmd.c_str());
   CliRun r;
@@ -113,6 +120,9 @@ CliRun Cli(const std::string& args) {
   se << e.rdbuf();
   r.out = so.str();
   r.err = se.str();
+  std::error_code ec;
+  fs::remove(base + ".stdout", ec);
+  fs::remove(base + ".stderr", ec);
   return r;
 }
 
