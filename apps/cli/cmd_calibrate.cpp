@@ -301,6 +301,12 @@ Runner SetupRig(CLI::App* app) {
       r.Add("calibrate", "wand length mean", s.wand_length_mean_mm, "mm", std::to_string(1000 * a->opt.wand.Length()));
       r.Add("calibrate", "wand length sd", s.wand_length_std_mm, "mm");
       r.Add("calibrate", "wand length sd from noise", s.wand_length_noise_std_mm, "mm");
+      if (a->opt.wand.NumMarkers() >= 3) {
+        // The frame's markers fitted together (collinear at the known ratios, length free).
+        r.Add("calibrate", "wand length joint mean", s.wand_length_joint_mean_mm, "mm");
+        r.Add("calibrate", "wand length joint sd", s.wand_length_joint_std_mm, "mm");
+        r.Add("calibrate", "wand length joint sd from noise", s.wand_length_joint_noise_std_mm, "mm");
+      }
     }
     r.Add("calibrate", "seconds", s.seconds, "s");
     r.Add("calibrate", "bundle adjustment seconds", s.bundle_seconds, "s");
@@ -320,6 +326,9 @@ Runner SetupRig(CLI::App* app) {
                               {"frames_used", s.frames_used},
                               {"wand_length_mean_mm", s.wand_length_mean_mm},
                               {"wand_length_sd_mm", s.wand_length_std_mm},
+                              {"wand_length_sd_from_noise_mm", s.wand_length_noise_std_mm},
+                              {"wand_length_joint_mean_mm", s.wand_length_joint_mean_mm},
+                              {"wand_length_joint_sd_mm", s.wand_length_joint_std_mm},
                               {"cameras", cams},
                               {"warnings", s.warnings}};
     WriteRigJson(a->out, rig, {{"calibration", quality}});
