@@ -10,6 +10,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "reconstruct/reconstruct.h"
 
 namespace mocap {
 
@@ -76,7 +77,9 @@ LivePipeline::LivePipeline(const Rig& rig, double fps, const MarkerSet& ms, cons
       ms_(ms),
       opt_(opt),
       ncam_(rig.size()),
-      labeller_(ms, skel, fps, opt.track, opt.label) {
+      labeller_(ms, skel, fps, opt.track, opt.label),
+      matcher_(rig, opt.correspond),
+      tracker_(opt.track) {
   std::string why;
   if (!opt_.IsValid(&why)) throw UsageError("live: " + why);
   if (ncam_ == 0) throw Error("live: the rig has no cameras");
@@ -178,8 +181,18 @@ void LivePipeline::ReconstructLoop() {
 
 void LivePipeline::Process(int64_t frame, Pending&& p) {
   const double t0 = ThreadCpuSeconds();
-  const auto obs = PrepareObservations(rig_, p.centroids);
-  const std::vector<Point3D> pts = CorrespondFrame(rig_, obs, opt_.correspond);
+  // Runs of kMatchRunFrames frame indices, each with a tracker of its own, as the offline
+  // reconstruction matches them (the tracker's memory stays bounded, too).
+  const int64_t run = frame / kMatchRunFrames;
+  if (run != run_) {
+    tracker_ = PointTracker(opt_.track);
+    run_ = run;
+  }
+  predictions_.clear();
+  if (opt_.correspond.seed) tracker_.Predict(int(frame), &predictions_);
+  std::vector<Point3D> pts;
+  matcher_.Match(p.centroids, predictions_, &pts);
+  tracker_.Add(int(frame), pts);
   host_times_[frame] = p.host_time_ns;
   std::vector<LabelledFrame> out;
   labeller_.Add(int(frame), pts, &out);

@@ -2,7 +2,8 @@
 // from the recorder's live path (RecordOptions::live, called from several threads) are
 // detected at once; the centroids of one session frame index are gathered over all
 // cameras, then a reconstruction thread corresponds and triangulates them with the
-// rig, labels the points online (LiveLabeller) and streams the labelled markers over
+// rig (FrameMatcher, seeded from a PointTracker's predictions and restarted every
+// kMatchRunFrames as `mocap reconstruct` does, so both match a frame alike), labels the points online (LiveLabeller) and streams the labelled markers over
 // OSC (liblo; message layout in docs/capture.md). At the end it hands back the
 // detections (for detections.csv) and the labelled trajectories.
 #pragma once
@@ -127,6 +128,10 @@ class LivePipeline {
   std::atomic<int64_t> detect_ns_{0};
 
   // Reconstruction-thread state.
+  FrameMatcher matcher_;
+  PointTracker tracker_;  // seeds the matcher; a new one every kMatchRunFrames frames
+  int64_t run_ = -1;      // the run of kMatchRunFrames the tracker is in
+  std::vector<Eigen::Vector3d> predictions_;
   std::vector<LabelledFrame> frames_;
   std::map<int64_t, uint64_t> host_times_;  // frames waiting in the labeller's buffer
   std::vector<double> latencies_ms_;
