@@ -84,7 +84,12 @@ class MemoryCamera : public CameraSource {
  public:
   MemoryCamera(int index, const Image* frame, VirtualClock* clock)
       : index_(index), frame_(frame), clock_(clock) {}
-  CameraInfo info() const override { return {"memory", "memory:" + std::to_string(index_)}; }
+  CameraInfo info() const override {
+    CameraInfo i;
+    i.interface = "memory";
+    i.id = "memory:" + std::to_string(index_);
+    return i;
+  }
   std::vector<Feature> Features() override { return {}; }
   void SetExposure(double) override {}
   void SetGain(double) override {}

@@ -105,7 +105,9 @@ class FakeGigE : public ::testing::Test {
     ASSERT_LE(int(v.size()), frames);
     ASSERT_GE(int(v.size()), frames - slip);
     for (size_t k = 0; k < v.size(); ++k) {
-      if (slip == 0) EXPECT_EQ(v[k].meta.frame, int(k));
+      if (slip == 0) {
+        EXPECT_EQ(v[k].meta.frame, int(k));
+      }
       if (k == 0) continue;
       const FrameMeta &a = v[k - 1].meta, &b = v[k].meta;
       EXPECT_GT(b.frame, a.frame) << "entry " << k;
@@ -243,9 +245,10 @@ TEST_F(FakeGigE, CameraKilledMidRecordingLeavesTheOtherReadable) {
   // counted as missing.
   EXPECT_EQ(c[0]["status"], "ok");
   EXPECT_EQ(c[0]["duplicates"], 0) << c[0].dump();
-  if (realtime)
+  if (realtime) {
     for (const char* k : {"dropped_queue", "dropped_disk", "incomplete", "device_gaps", "driver_drops"})
       EXPECT_EQ(c[0][k], 0) << k << ": " << c[0].dump();
+  }
   const int written0 = c[0]["frames_written"].get<int>();
   if (realtime) {
     EXPECT_EQ(written0 + c[0]["missing"].get<int>(), 80) << c[0].dump();
