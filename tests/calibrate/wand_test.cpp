@@ -3,6 +3,7 @@
 // missing detections, and clear errors on degenerate input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <memory>
@@ -196,6 +197,64 @@ TEST(WandRefine, BumpedCameraIsReposed) {
   bool named = false;
   for (const auto& m : s.warnings) named |= m.find("'cam3' had moved") != std::string::npos;
   EXPECT_TRUE(named);
+}
+
+// Intrinsics that are a little off (as from a board calibration done at another focus,
+// or a nominal lens) are refined by the wave itself: every camera's fx fy cx cy k1 k2.
+// The studio's 1000 px focal length is determined by 600 frames of wand to a fraction
+// of a pixel; the bounds allow for that, and are a tenth of the errors put in.
+constexpr double kRefinedFocalTolPx = 1.0;   // of 10 px put in (1%)
+constexpr double kRefinedCentreTolPx = 1.0;  // of 8 px put in
+constexpr double kRefinedK1Tol = 0.004;      // of 0.04 put in
+// The poses then carry what is left of the intrinsics' errors: a principal point off by
+// d px turns the camera by d / f rad, a focal length off by d px moves it along its axis
+// by d / f of its ~5 m distance.
+constexpr double kStudioFocalPx = 1000;
+constexpr double kStudioDistanceM = 5;
+constexpr double kRefinedCentreTolM = kRefinedFocalTolPx / kStudioFocalPx * kStudioDistanceM;
+constexpr double kRefinedAngleTolDeg = kRefinedCentreTolPx / kStudioFocalPx * 180 / 3.14159265358979;
+
+TEST(WandRefine, IntrinsicsAreRefinedByTheWave) {
+  const Rig truth = synth::MakeStudioRig();
+  synth::WandWaveOptions wo;
+  wo.frames = 600;
+  wo.spacings = {0.2, 0.3};
+  wo.noise_px = kNoisePx;
+  const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
+  Rig rig = IntrinsicsOnly(truth);
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    Intrinsics& in = rig.cameras[c].intrinsics;
+    const double sign = c % 2 ? 1 : -1;  // some too long, some too short
+    in.fx += sign * 0.01 * in.fx;
+    in.fy += sign * 0.01 * in.fy;
+    in.cx += 8 * sign;
+    in.cy -= 8 * sign;
+    in.dist[0] += 0.04 * sign;
+  }
+  WandOptions opt;
+  opt.wand.spacings = wo.spacings;
+  opt.refine_intrinsics = true;
+  const WandSummary s = CalibrateRigFromWand(w.detections, opt, &rig);
+  const RigComparison cmp = CompareRigs(rig, truth, false);
+  // With the intrinsics right, the fit reaches the floor its parameters allow.
+  const double floor = StatisticalFloor(s);
+  EXPECT_NEAR(s.rms_px, floor, kFloorTolerance * floor);
+  EXPECT_LT(cmp.max_centre_error_m, kRefinedCentreTolM);
+  EXPECT_LT(Rad2Deg(cmp.max_angle_error_rad), kRefinedAngleTolDeg);
+  double worst_f = 0, worst_c = 0, worst_k1 = 0;
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    const Intrinsics &e = rig.cameras[c].intrinsics, &t = truth.cameras[c].intrinsics;
+    worst_f = std::max({worst_f, std::abs(e.fx - t.fx), std::abs(e.fy - t.fy)});
+    worst_c = std::max({worst_c, std::abs(e.cx - t.cx), std::abs(e.cy - t.cy)});
+    worst_k1 = std::max(worst_k1, std::abs(e.dist[0] - t.dist[0]));
+  }
+  EXPECT_LT(worst_f, kRefinedFocalTolPx);
+  EXPECT_LT(worst_c, kRefinedCentreTolPx);
+  EXPECT_LT(worst_k1, kRefinedK1Tol);
+  std::printf("refined intrinsics: rms %.5f px (floor %.5f), worst fx/fy %.3f px, cx/cy %.3f px, k1 %.5f; "
+              "centres max %.4f mm, angle max %.5f deg\n",
+              s.rms_px, floor, worst_f, worst_c, worst_k1, 1000 * cmp.max_centre_error_m,
+              Rad2Deg(cmp.max_angle_error_rad));
 }
 
 }  // namespace
