@@ -177,12 +177,18 @@ TEST(WandDegenerate, PointsOnALineAreRejected) {
   EXPECT_NE(e.find("line"), std::string::npos) << e;
 }
 
-TEST(WandRefine, BumpedCameraIsReposed) {
-  const Rig truth = synth::MakeStudioRig();
+// 600 frames of the 3-marker wand at the test noise.
+synth::WandWaveOptions ShortThreeMarkerWave() {
   synth::WandWaveOptions wo;
   wo.frames = 600;
   wo.spacings = {0.2, 0.3};
   wo.noise_px = kNoisePx;
+  return wo;
+}
+
+TEST(WandRefine, BumpedCameraIsReposed) {
+  const Rig truth = synth::MakeStudioRig();
+  const synth::WandWaveOptions wo = ShortThreeMarkerWave();
   const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
   Rig old = truth;
   // Camera 3 was knocked by 2 degrees.
@@ -216,10 +222,7 @@ constexpr double kRefinedAngleTolDeg = kRefinedCentreTolPx / kStudioFocalPx * 18
 
 TEST(WandRefine, IntrinsicsAreRefinedByTheWave) {
   const Rig truth = synth::MakeStudioRig();
-  synth::WandWaveOptions wo;
-  wo.frames = 600;
-  wo.spacings = {0.2, 0.3};
-  wo.noise_px = kNoisePx;
+  const synth::WandWaveOptions wo = ShortThreeMarkerWave();
   const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
   Rig rig = IntrinsicsOnly(truth);
   for (size_t c = 0; c < rig.cameras.size(); ++c) {
