@@ -20,7 +20,7 @@ option(MOCAP_PCH "Precompile the heavy system headers of each target" ON)
 # headers and template instantiations (GoogleTest, Eigen). Their file-local names are
 # kept unique for it. (The CLI is not: its files' file-local helpers share names with
 # the pipeline library's, and a unity build would let overload resolution pick either.)
-option(MOCAP_UNITY "Unity-build the test binaries" ON)
+option(MOCAP_UNITY "Unity-build the test binaries and the mocap binary" ON)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

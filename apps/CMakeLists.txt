@@ -14,4 +14,8 @@ add_executable(mocap ${_cli_src})
 target_link_libraries(mocap PRIVATE mocap_pipeline CLI11::CLI11)
 target_compile_options(mocap PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-restrict)
 mocap_precompile(mocap <CLI/CLI.hpp>)  # CLI11 is header-only and the heaviest parse here
+if(MOCAP_UNITY)
+  # Four subcommand files per compile: they instantiate the same CLI11 and JSON templates.
+  set_target_properties(mocap PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 4)
+endif()
 install(TARGETS mocap RUNTIME DESTINATION bin)
