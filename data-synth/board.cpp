@@ -23,6 +23,7 @@
 
 #include "core/error.h"
 #include "core/fileio.h"
+#include "core/parallel.h"
 #include "core/rotation.h"
 #include "formats/image_io.h"
 #include "formats/rig_json.h"
@@ -420,32 +421,23 @@ void WriteBoardSession(const std::string& dir, const Rig& rig, const BoardPatter
   info.extra["target"] = target_spec;
   // Frames, (view, camera) pairs over the threads.
   const long total = static_cast<long>(poses.size()) * rig.size();
-  std::atomic<long> next{0}, done{0};
+  std::atomic<long> done{0};
   std::mutex mu;
-  std::string failure;
-  const int nt = std::max(1, threads > 0 ? threads : static_cast<int>(std::min(2u, std::thread::hardware_concurrency())));
-  auto work = [&] {
-    for (long k; (k = next++) < total;) {
-      const int v = static_cast<int>(k / rig.size()), c = static_cast<int>(k % rig.size());
-      try {
-        const Image img = RenderBoardView(rig.cameras[c], board, poses[v], opt, v, c);
-        WriteImage(FramePath(dir, rig.cameras[c].name, v), img);
-      } catch (const std::exception& e) {
-        std::lock_guard<std::mutex> lock(mu);
-        if (failure.empty()) failure = e.what();
-      }
+  const int nt = threads > 0 ? threads : static_cast<int>(std::min(2u, std::thread::hardware_concurrency()));
+  try {
+    ParallelFor(static_cast<int>(total), nt, [&](int k) {
+      const int v = k / rig.size(), c = k % rig.size();
+      const Image img = RenderBoardView(rig.cameras[c], board, poses[v], opt, v, c);
+      WriteImage(FramePath(dir, rig.cameras[c].name, v), img);
       const long d = ++done;
       if (progress) {
         std::lock_guard<std::mutex> lock(mu);
         progress(d, total);
       }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < nt; ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
-  if (!failure.empty()) throw Error(dir + ": " + failure);
+    });
+  } catch (const std::exception& e) {
+    throw Error(dir + ": " + e.what());
+  }
   // Truth.
   Rig bare = rig;
   for (Camera& c : bare.cameras) c.has_pose = false;

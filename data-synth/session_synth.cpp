@@ -10,6 +10,7 @@
 #include "core/body_model.h"
 #include "core/error.h"
 #include "core/fileio.h"
+#include "core/parallel.h"
 #include "formats/bvh.h"
 #include "formats/image_io.h"
 #include "formats/markerset_json.h"
@@ -67,31 +68,16 @@ void WriteTruthFrames(const std::string& dir, const SynthTruth& t, const RenderO
   std::atomic<long> done{0};
   std::mutex mu;
   const long total = long(F) * C;
-  std::vector<std::thread> pool;
-  const int nt = threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency());
-  std::atomic<long> next{0};
-  std::exception_ptr error;
-  for (int k = 0; k < nt; ++k)
-    pool.emplace_back([&] {
-      try {
-        for (long i; (i = next.fetch_add(1)) < total;) {
-          const int f = static_cast<int>(i / C), c = static_cast<int>(i % C);
-          const Image img = RenderTruthFrame(t, render, f, c);
-          WriteImage(FramePath(dir, t.rig.cameras[c].name, f, frame_ext), img, png_compression);
-          const long d = ++done;
-          if (progress && d % 50 == 0) {
-            std::lock_guard<std::mutex> l(mu);
-            progress(d, total);
-          }
-        }
-      } catch (...) {
-        std::lock_guard<std::mutex> l(mu);
-        if (!error) error = std::current_exception();
-        next = total;
-      }
-    });
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
+  ParallelFor(F * C, threads, [&](int i) {
+    const int f = i / C, c = i % C;
+    const Image img = RenderTruthFrame(t, render, f, c);
+    WriteImage(FramePath(dir, t.rig.cameras[c].name, f, frame_ext), img, png_compression);
+    const long d = ++done;
+    if (progress && d % 50 == 0) {
+      std::lock_guard<std::mutex> l(mu);
+      progress(d, total);
+    }
+  });
   if (progress) progress(total, total);
 }
 

@@ -106,31 +106,6 @@ bool ReconstructOptions::IsValid(std::string* e) const {
          filter.IsValid(e);
 }
 
-void ParallelFor(int n, int threads, const std::function<void(int)>& fn) {
-  if (threads <= 0) threads = std::max(1u, std::thread::hardware_concurrency());
-  threads = std::min(threads, std::max(1, n));
-  if (threads == 1) {
-    for (int i = 0; i < n; ++i) fn(i);
-    return;
-  }
-  std::atomic<int> next{0};
-  std::vector<std::thread> pool;
-  std::exception_ptr err;
-  std::mutex mu;
-  for (int t = 0; t < threads; ++t)
-    pool.emplace_back([&] {
-      try {
-        for (int i; (i = next.fetch_add(1)) < n;) fn(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> l(mu);
-        if (!err) err = std::current_exception();
-        next = n;
-      }
-    });
-  for (auto& th : pool) th.join();
-  if (err) std::rethrow_exception(err);
-}
-
 namespace {
 
 using Clock = std::chrono::steady_clock;

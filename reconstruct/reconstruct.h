@@ -7,6 +7,7 @@
 #include "core/detections.h"
 #include "core/markers.h"
 #include "core/markerset.h"
+#include "core/parallel.h"  // ParallelFor, for the callers that spread frames over threads
 #include "core/rig.h"
 #include "core/skeleton.h"
 #include "reconstruct/detect.h"
@@ -87,8 +88,5 @@ std::vector<Track> TriangulateAndTrack(const Rig& rig, const Detections& det, co
 MarkerTrajectories Reconstruct(const Rig& rig, const Detections& det, double fps, const MarkerSet& ms,
                                const Skeleton& skel, const ReconstructOptions& opt,
                                ReconstructSummary* summary, const ProgressFn& progress = {});
-
-// Runs `fn(i)` for i in [0, n) on `threads` threads (0: one per core).
-void ParallelFor(int n, int threads, const std::function<void(int)>& fn);
 
 }  // namespace mocap

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "core/error.h"
+#include "core/parallel.h"
 
 namespace mocap::graph {
 
@@ -226,20 +227,13 @@ void ForEachDistanceTile(const PointClouds& pc, const DistanceOptions& opt, int 
   for (int r = 0; r < N; r += T)
     for (int c = r; c < N; c += T) tiles.push_back({r, c});
   const int threads = opt.threads > 0 ? opt.threads : std::max(1u, std::thread::hardware_concurrency());
-  std::atomic<size_t> next{0};
-  auto work = [&] {
-    for (size_t t; (t = next++) < tiles.size();) {
-      const auto [r, c] = tiles[t];
-      const int r0 = std::max(0, r - halo), r1 = std::min(N, r + T + halo);
-      const int c0 = std::max(0, c - halo), c1 = std::min(N, c + T + halo);
-      TileInfo info{r0, c0, r, std::min(N, r + T), c, std::min(N, c + T)};
-      visit(info, Block(pc, ws, k, r0, r1, c0, c1));
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int i = 1; i < threads; ++i) pool.emplace_back(work);
-  work();
-  for (auto& th : pool) th.join();
+  ParallelFor(static_cast<int>(tiles.size()), threads, [&](int t) {
+    const auto [r, c] = tiles[t];
+    const int r0 = std::max(0, r - halo), r1 = std::min(N, r + T + halo);
+    const int c0 = std::max(0, c - halo), c1 = std::min(N, c + T + halo);
+    TileInfo info{r0, c0, r, std::min(N, r + T), c, std::min(N, c + T)};
+    visit(info, Block(pc, ws, k, r0, r1, c0, c1));
+  });
 }
 
 Eigen::MatrixXd DistanceMatrix(const PointClouds& pc, const DistanceOptions& opt) {

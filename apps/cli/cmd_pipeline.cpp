@@ -9,6 +9,7 @@
 #include "apps/pipeline/demo.h"
 #include "apps/pipeline/html_report.h"
 #include "core/body_model.h"
+#include "core/parallel.h"
 #include "formats/bvh.h"
 #include "formats/image_io.h"
 #include "formats/markerset_json.h"

@@ -9,6 +9,7 @@
 #include "apps/pipeline/evaluate.h"
 #include "apps/pipeline/html_report.h"
 #include "core/error.h"
+#include "core/parallel.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
 #include "formats/markers_csv.h"
