@@ -12,12 +12,70 @@
 
 namespace mocap {
 
+namespace {
+
+// The shared-image test (CorrespondOptions::shared_px) over a frame's accepted points.
+// Point i lies at X(i) and has rays(i) rays, its k-th in camera cam(i, k) through the
+// detection at px(i, k); project(c, X, &px) projects into camera c. Sets (*shared)[r]
+// for each ray r (numbered point after point) whose detection another point, one with
+// no ray in that camera, projects onto: within the radius of the detection's blob of
+// area(i, k) pixels, and at least `lim` pixels. Of two points within `same_m` of each
+// other, only the better (more rays, then a smaller RMS residual(i)) takes rays from
+// the other: they are one marker found twice through disjoint cameras, and must not
+// take each other's rays (the better copy stays). Cameras from the 64th on are not
+// tested. `proj` and `has` are scratch.
+template <typename XFn, typename RaysFn, typename ResFn, typename CamFn, typename PxFn, typename AreaFn,
+          typename ProjectFn>
+bool MarkSharedRays(int n, int nc, double lim, double same_m, XFn X, RaysFn rays, ResFn residual, CamFn cam,
+                    PxFn px, AreaFn area, ProjectFn project, std::vector<Eigen::Vector2d>* proj,
+                    std::vector<uint64_t>* has, std::vector<char>* shared) {
+  nc = std::min(nc, 64);
+  has->assign(n, 0);
+  int total = 0;
+  for (int i = 0; i < n; ++i) {
+    for (int k = 0; k < rays(i); ++k)
+      if (cam(i, k) < nc) (*has)[i] |= 1ull << cam(i, k);
+    total += rays(i);
+  }
+  shared->assign(total, 0);
+  if (!(lim > 0) || n < 2) return false;
+  const Eigen::Vector2d none(NAN, NAN);
+  proj->assign(static_cast<size_t>(n) * nc, none);
+  for (int j = 0; j < n; ++j)
+    for (int c = 0; c < nc; ++c)
+      if (!((*has)[j] >> c & 1u) && !project(c, X(j), &(*proj)[static_cast<size_t>(j) * nc + c]))
+        (*proj)[static_cast<size_t>(j) * nc + c] = none;
+  bool any = false;
+  for (int i = 0, r = 0; i < n; ++i)
+    for (int k = 0; k < rays(i); ++k, ++r) {
+      const int c = cam(i, k);
+      if (c >= nc) continue;
+      const Eigen::Vector2d q = px(i, k);
+      const double a = area(i, k);
+      const double r2 = std::max(lim * lim, a > 0 ? a / M_PI : 0.0);
+      for (int j = 0; j < n && !(*shared)[r]; ++j) {
+        if (j == i) continue;
+        const bool better = rays(j) != rays(i) ? rays(j) > rays(i)
+                            : residual(j) != residual(i) ? residual(j) < residual(i)
+                                                         : j < i;
+        if (!better && (X(j) - X(i)).squaredNorm() < same_m * same_m) continue;
+        const Eigen::Vector2d& p = (*proj)[static_cast<size_t>(j) * nc + c];
+        if (p.allFinite() && (p - q).squaredNorm() < r2) (*shared)[r] = 1;
+      }
+      any |= (*shared)[r] != 0;
+    }
+  return any;
+}
+
+}  // namespace
+
 bool CorrespondOptions::IsValid(std::string* e) const {
   if (!(max_ray_distance > 0)) return *e = "max ray distance must be positive", false;
   if (!(max_reprojection > 0)) return *e = "max reprojection must be positive", false;
   if (min_rays < 2) return *e = "min rays must be at least 2", false;
   if (!(outlier_px >= 0)) return *e = "outlier px must be >= 0", false;
   if (!(outlier_ratio >= 1)) return *e = "outlier ratio must be >= 1", false;
+  if (!(shared_px >= 0 && shared_px < 100)) return *e = "shared px must be in [0, 100)", false;
   if (!(seed_gate_px > 0 && seed_gate_px < 1000)) return *e = "seed gate must be in (0, 1000) px", false;
   return true;
 }
@@ -86,6 +144,7 @@ std::vector<std::vector<Observation>> PrepareObservations(
       o.camera = static_cast<int>(c);
       o.index = static_cast<int>(i);
       o.px = Eigen::Vector2d(cents[c][i].x, cents[c][i].y);
+      o.area = cents[c][i].area;
       const Eigen::Vector2d xn = cam.intrinsics.Undistort(o.px);
       o.origin = centre;
       o.dir = (Rt * Eigen::Vector3d(xn.x(), xn.y(), 1.0)).normalized();
@@ -233,7 +292,7 @@ std::vector<Point3D> CorrespondFrame(const Rig& rig, const std::vector<std::vect
   });
   std::vector<std::vector<char>> used(nc);
   for (size_t c = 0; c < nc; ++c) used[c].assign(obs[c].size(), 0);
-  std::vector<Point3D> out;
+  std::vector<Hypothesis*> accepted;
   for (Hypothesis& h : hyps) {
     std::vector<const Observation*> free;
     for (const Observation* x : h.obs)
@@ -244,6 +303,40 @@ std::vector<Point3D> CorrespondFrame(const Rig& rig, const std::vector<std::vect
       if (!Solve(rig, o, &h)) continue;
     }
     RejectOutlierRays(rig, o, &h);
+    for (const Observation* x : h.obs) used[x->camera][x->index] = 1;
+    accepted.push_back(&h);
+  }
+  // The shared-image test: rays through another point's image are dropped.
+  std::vector<Eigen::Vector2d> proj;
+  std::vector<uint64_t> has;
+  std::vector<char> shared;
+  const int n = static_cast<int>(accepted.size());
+  if (MarkSharedRays(
+          n, static_cast<int>(nc), o.shared_px, o.max_ray_distance, [&](int i) { return accepted[i]->X; },
+          [&](int i) { return static_cast<int>(accepted[i]->obs.size()); },
+          [&](int i) { return accepted[i]->residual; }, [&](int i, int k) { return accepted[i]->obs[k]->camera; },
+          [&](int i, int k) { return accepted[i]->obs[k]->px; }, [&](int i, int k) { return accepted[i]->obs[k]->area; },
+          [&](int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) { return rig.cameras[c].Project(X, px); }, &proj,
+          &has, &shared)) {
+    std::vector<Hypothesis*> kept;
+    for (int i = 0, r = 0; i < n; ++i) {
+      Hypothesis& h = *accepted[i];
+      std::vector<const Observation*> rest;
+      for (const Observation* x : h.obs)
+        if (!shared[r++]) rest.push_back(x);
+      if (rest.size() != h.obs.size()) {
+        if (static_cast<int>(rest.size()) < o.min_rays) continue;
+        h.obs = rest;
+        if (!Solve(rig, o, &h)) continue;
+        RejectOutlierRays(rig, o, &h);
+      }
+      kept.push_back(&h);
+    }
+    accepted.swap(kept);
+  }
+  std::vector<Point3D> out;
+  for (const Hypothesis* hp : accepted) {
+    const Hypothesis& h = *hp;
     Point3D p;
     p.position = h.X;
     p.residual_px = h.residual;
@@ -254,10 +347,8 @@ std::vector<Point3D> CorrespondFrame(const Rig& rig, const std::vector<std::vect
     }
     p.residual_m = std::sqrt(rsq / h.obs.size());
     p.rays = static_cast<int>(h.obs.size());
-    for (const Observation* x : h.obs) {
-      used[x->camera][x->index] = 1;
+    for (const Observation* x : h.obs)
       if (x->camera < 32) p.cameras |= 1u << x->camera;
-    }
     out.push_back(p);
   }
   return out;
@@ -566,23 +657,58 @@ void FrameMatcher::Select(size_t first, std::vector<Point3D>* out) {
       if (!Solve(&h) || static_cast<int>(h.obs.size()) < need) continue;
     }
     RejectOutliers(&h);
-    Point3D p;
-    p.position = h.X;
-    p.residual_px = h.residual;
-    double rsq = 0;
-    for (int x : h.obs) {
-      const Obs& o = obs_[x];
-      const Eigen::Vector3d v = h.X - cams_[o.camera].centre;
-      rsq += (v - v.dot(o.dir) * o.dir).squaredNorm();
-    }
-    p.residual_m = std::sqrt(rsq / static_cast<double>(h.obs.size()));
-    p.rays = static_cast<int>(h.obs.size());
-    for (int x : h.obs) {
-      used_[x] = 1;
-      if (obs_[x].camera < 32) p.cameras |= 1u << obs_[x].camera;
-    }
-    out->push_back(p);
+    for (int x : h.obs) used_[x] = 1;
+    out->push_back(MakePoint(h));
+    accepted_.push_back(i);
   }
+}
+
+Point3D FrameMatcher::MakePoint(const Hyp& h) const {
+  Point3D p;
+  p.position = h.X;
+  p.residual_px = h.residual;
+  double rsq = 0;
+  for (int x : h.obs) {
+    const Obs& o = obs_[x];
+    const Eigen::Vector3d v = h.X - cams_[o.camera].centre;
+    rsq += (v - v.dot(o.dir) * o.dir).squaredNorm();
+  }
+  p.residual_m = std::sqrt(rsq / static_cast<double>(h.obs.size()));
+  p.rays = static_cast<int>(h.obs.size());
+  for (int x : h.obs)
+    if (obs_[x].camera < 32) p.cameras |= 1u << obs_[x].camera;
+  return p;
+}
+
+// The shared-image test over every accepted point of the frame (as CorrespondFrame).
+void FrameMatcher::DropSharedRays(std::vector<Point3D>* out) {
+  const int n = static_cast<int>(accepted_.size());
+  auto hyp = [&](int i) -> Hyp& { return pool_[accepted_[i]]; };
+  if (!MarkSharedRays(
+          n, static_cast<int>(cams_.size()), opt_.shared_px, opt_.max_ray_distance,
+          [&](int i) { return hyp(i).X; },
+          [&](int i) { return static_cast<int>(hyp(i).obs.size()); }, [&](int i) { return hyp(i).residual; },
+          [&](int i, int k) { return obs_[hyp(i).obs[k]].camera; }, [&](int i, int k) { return obs_[hyp(i).obs[k]].px; },
+          [&](int i, int k) { return obs_[hyp(i).obs[k]].area; },
+          [&](int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) { return Project(c, X, px); }, &shared_proj_,
+          &shared_has_, &shared_))
+    return;
+  size_t kept = 0;
+  for (int i = 0, r = 0; i < n; ++i) {
+    Hyp& h = hyp(i);
+    free_.clear();
+    for (int x : h.obs)
+      if (!shared_[r++]) free_.push_back(x);
+    if (free_.size() != h.obs.size()) {
+      if (static_cast<int>(free_.size()) < opt_.min_rays) continue;
+      h.obs.swap(free_);
+      if (!Solve(&h)) continue;
+      RejectOutliers(&h);
+      (*out)[i] = MakePoint(h);
+    }
+    (*out)[kept++] = (*out)[i];
+  }
+  out->resize(kept);
 }
 
 // CorrespondFrame's pairwise proposals over the detections still unused.
@@ -664,6 +790,7 @@ void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
       const Eigen::Vector2d xn = Undistort(k.in, o.px);
       o.dir = (k.Rt * Eigen::Vector3d(xn.x(), xn.y(), 1.0)).normalized();
       o.camera = c;
+      o.area = ce.area;
       if (o.dir.allFinite()) obs_.push_back(o);
     }
   }
@@ -691,6 +818,7 @@ void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
     start[0] = obs_start_[c];
   }
   hyps_ = 0;
+  accepted_.clear();
   // 1. Seeded proposals.
   if (opt_.seed) {
     for (const Eigen::Vector3d& P : predictions) {
@@ -716,6 +844,8 @@ void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
   }
   // 2. The rest, all-pairs.
   AllPairs(out);
+  // 3. Rays through another point's image.
+  DropSharedRays(out);
 }
 
 }  // namespace mocap

@@ -16,6 +16,7 @@ struct Observation {
   int camera = 0;
   int index = 0;                    // into that camera's centroids of the frame
   Eigen::Vector2d px{0, 0};         // distorted pixel
+  double area = 0;                  // the detection's area, pixels (0: unknown)
   Eigen::Vector3d origin{0, 0, 0};  // camera centre, world
   Eigen::Vector3d dir{0, 0, 1};     // unit ray, world
 };
@@ -37,6 +38,13 @@ struct CorrespondOptions {
   // blob's centroid is off by a fraction of a pixel, too little for max_reprojection).
   double outlier_px = 0.15;        // pixels; 0: no test
   double outlier_ratio = 5;        // times the other rays' RMS reprojection residual
+  // Shared images: when another accepted point that has no ray in camera c projects
+  // onto a point's detection in c (within the blob's radius, sqrt(area / pi), and at
+  // least shared_px), that detection is (also) the other marker's image: markers'
+  // images merged into one blob, or a ray of a ghost that crosses a real marker's. The
+  // ray is dropped (its centroid lies between the markers); a point left with fewer
+  // than min_rays is dropped. 0: no test.
+  double shared_px = 1.0;          // pixels
   // Seeding from the tracks (FrameMatcher, Reconstruct): each track seen in the previous
   // frame claims, in every camera, the detection nearest its predicted position within
   // seed_gate_px; the claims are triangulated and verified as a proposal is. Only the
@@ -79,6 +87,7 @@ std::vector<Point3D> CorrespondFrame(const Rig& rig,
 //     does, among themselves.
 // Every accepted point gets the leave-one-out ray test (CorrespondOptions::outlier_px),
 // linearised at the point: each ray's left-out position is one Gauss-Newton step from it.
+//  3. The shared-image test over all accepted points (CorrespondOptions::shared_px).
 class FrameMatcher {
  public:
   FrameMatcher(const Rig& rig, const CorrespondOptions& opt);
@@ -98,6 +107,7 @@ class FrameMatcher {
     Eigen::Vector2d px;
     Eigen::Vector3d dir;  // unit ray, world
     int camera;
+    double area;
   };
   struct Hyp {
     Eigen::Vector3d X;
@@ -113,8 +123,10 @@ class FrameMatcher {
   void Gather(Hyp* h, bool unused_only) const;
   void RejectOutliers(Hyp* h);
   Hyp& NewHyp();
+  Point3D MakePoint(const Hyp& h) const;
   void Select(size_t first, std::vector<Point3D>* out);
   void AllPairs(std::vector<Point3D>* out);
+  void DropSharedRays(std::vector<Point3D>* out);
 
   CorrespondOptions opt_;
   std::vector<Cam> cams_;
@@ -131,6 +143,10 @@ class FrameMatcher {
   std::vector<Hyp> pool_;
   size_t hyps_ = 0;
   std::vector<size_t> order_;
+  std::vector<size_t> accepted_;          // per output point: its proposal
+  std::vector<Eigen::Vector2d> shared_proj_;  // scratch of DropSharedRays
+  std::vector<uint64_t> shared_has_;
+  std::vector<char> shared_;
   std::vector<std::vector<int>> member_;  // per detection: proposals containing it
   std::vector<int> free_;
   std::vector<int> leftover_start_, leftover_;

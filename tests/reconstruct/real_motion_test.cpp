@@ -37,8 +37,10 @@ struct RealRun {
 
 // Renders the excerpt through studio-8, detects, reconstructs (no fill, no filter: the
 // figures are of what was measured) and scores it. `markerset` empty: the recording's
-// own (the CMU set for CMU labels, bare names otherwise).
-RealRun RenderAndReconstruct(const std::string& path, double start_s, double seconds, const MarkerSet* markerset = nullptr) {
+// own (the CMU set for CMU labels, bare names otherwise); `correspond`: the matcher's
+// options (the defaults unless a figure is taken without one of its tests).
+RealRun RenderAndReconstruct(const std::string& path, double start_s, double seconds,
+                             const MarkerSet* markerset = nullptr, const CorrespondOptions& correspond = {}) {
   RealRun r;
   synth::RecordedSessionOptions o;
   o.placement.start_seconds = start_s;
@@ -53,6 +55,7 @@ RealRun RenderAndReconstruct(const std::string& path, double start_s, double sec
   });
   ReconstructOptions ro;
   ro.fill.method = "none";
+  ro.correspond = correspond;
   const MarkerSet& ms = markerset ? *markerset : r.truth.markerset;
   r.out = Reconstruct(r.truth.rig, r.det, placed.fps, ms, BuiltinSkeleton(), ro, &r.summary);
   r.score = ScoreAgainstTruth(r.truth, &r.det, r.out);
@@ -148,10 +151,11 @@ TEST(RealMotion, Cmu85_02DistancesAgainstTheTemplate) {
 }
 
 // Vicon.c3d's 51 markers sit as close as 19 mm, and their images touch in some views;
-// the detector splits such blobs (detect_test.cpp). Measured on this excerpt: 0.092 mm
-// RMS (1.18x the true correspondences), 99.85 % coverage, 47 of 51 followed, the longest
-// ghost 5 frames (the 2-frame goal is missed there). The 3D and coverage bounds are the
-// goals of the default session; the whole take reaches 0.131 mm but 1.69x (missed).
+// the detector splits such blobs (detect_test.cpp), and the matcher drops rays through
+// another marker's image (CorrespondOptions::shared_px). Measured on this excerpt:
+// 0.077 mm RMS (0.98x the true correspondences), 99.85 % coverage, 47 of 51 followed,
+// no ghost (before the shared-image test: 0.092 mm, 1.18x, a ghost of 5 frames). The
+// bounds are the goals of the default session.
 constexpr double kViconMaxRmsMm = kMaxRmsMm;
 constexpr double kViconMinCoveragePct = kMinCoveragePct;
 constexpr int kViconMinFollowed = 45;  // of 51 true markers, one trajectory for 95 %
@@ -163,7 +167,222 @@ TEST(RealMotion, ViconWithoutTemplateUnlabelled) {
   EXPECT_LT(r.score.rms_vs_oracle, kMaxRatioToOracle);
   EXPECT_GE(r.score.coverage_pct, kViconMinCoveragePct);
   EXPECT_GE(r.score.true_markers_followed, kViconMinFollowed);
+  EXPECT_LE(r.score.longest_ghost_frames, kMaxGhostFrames);
   EXPECT_EQ(r.score.labelled_samples, 0);  // nothing to label with
+}
+
+// ---- Diagnosis of ghosts and large errors ----
+//
+// For every output sample that is a ghost (near no true marker) or off its marker by
+// more than kDiagnoseErrorM: which camera's detections were combined (the detection
+// nearest the sample's reprojection in each camera of its mask), which true markers'
+// images each of those detections lies on (the true pixels of the render), and the
+// trajectory's history around it. Ends with a count of the causes.
+constexpr double kDiagnoseErrorM = 0.001;  // "large error" (the diagnosis)
+constexpr double kGhostM = 0.01;           // as TruthScoreOptions::match_m
+
+struct Diagnosis {
+  long ghosts = 0, large = 0;
+  // Causes: some ray's detection lies on two markers' images (touching, not split); on
+  // another marker than the sample's; on no marker; every ray clean (then: geometry).
+  long merged_ray = 0, wrong_ray = 0, stray_ray = 0, clean = 0;
+};
+
+// Nearest true marker to p at frame f (-1 when none is valid); its distance in *d.
+int NearestTrue(const MarkerTrajectories& t, int f, const Eigen::Vector3d& p, double* d) {
+  int best = -1;
+  *d = 1e9;
+  for (int k = 0; k < t.num_markers(); ++k) {
+    if (!t.valid(f, k)) continue;
+    const double e = (t.at(f, k) - p).norm();
+    if (e < *d) {
+      *d = e;
+      best = k;
+    }
+  }
+  return best;
+}
+
+Diagnosis DiagnoseGhostsAndErrors(const RealRun& r, int max_printed) {
+  Diagnosis g;
+  const MarkerTrajectories& truth = r.truth.markers;
+  const MarkerTrajectories& out = r.out;
+  const int C = r.truth.rig.size(), K = truth.num_markers();
+  int printed = 0;
+  for (int j = 0; j < out.num_markers(); ++j)
+    for (int f = 0; f < out.num_frames; ++f) {
+      if (!out.valid(f, j)) continue;
+      const Eigen::Vector3d p = out.at(f, j);
+      double d;
+      const int k = NearestTrue(truth, f, p, &d);
+      const bool ghost = d > kGhostM;
+      if (!ghost && d <= kDiagnoseErrorM) continue;
+      (ghost ? g.ghosts : g.large) += 1;
+      const bool print = printed++ < max_printed;
+      if (print)
+        std::printf("%s frame %d, %s: %s %.2f mm from %s\n", ghost ? "GHOST" : "ERROR", f, out.labels[j].c_str(),
+                    ghost ? "nearest true marker" : "error", 1000 * d, k >= 0 ? truth.labels[k].c_str() : "-");
+      bool merged = false, wrong = false, stray = false;
+      for (int c = 0; c < C; ++c) {
+        if (!(out.cameras[out.index(f, j)] >> c & 1u)) continue;
+        Eigen::Vector2d px;
+        if (!r.truth.rig.cameras[c].Project(p, &px)) continue;
+        const auto& cents = r.det.frames[f][c];
+        int best = -1;
+        double bd = 1e9;
+        for (size_t i = 0; i < cents.size(); ++i) {
+          const double e = std::hypot(cents[i].x - px.x(), cents[i].y - px.y());
+          if (e < bd) {
+            bd = e;
+            best = static_cast<int>(i);
+          }
+        }
+        if (best < 0) continue;
+        const Eigen::Vector2d q(cents[best].x, cents[best].y);
+        // The true markers whose images the detection lies on: within their radius
+        // and a pixel of the true centre.
+        std::vector<std::pair<double, int>> on;
+        for (int m = 0; m < K; ++m) {
+          const synth::MarkerView& v = r.truth.views[f][c][m];
+          if (!v.in_front) continue;
+          const double e = (v.px - q).norm();
+          if (e < v.radius_px + 1.0) on.push_back({e, m});
+        }
+        std::sort(on.begin(), on.end());
+        const bool mine = !on.empty() && on[0].second == k;
+        if (on.size() >= 2) merged = true;
+        else if (on.empty()) stray = true;
+        else if (!mine) wrong = true;
+        if (print) {
+          std::printf("  cam %d: detection %d at (%.2f, %.2f), %.2f px from the reprojection, area %.0f; on", c, best,
+                      q.x(), q.y(), bd, cents[best].area);
+          if (on.empty()) std::printf(" no marker");
+          for (const auto& [e, m] : on) {
+            const synth::MarkerView& v = r.truth.views[f][c][m];
+            std::printf(" %s (%.2f px off its centre, r %.2f px%s)", truth.labels[m].c_str(), e, v.radius_px,
+                        v.merged ? ", merged" : "");
+          }
+          std::printf("\n");
+        }
+      }
+      if (merged) ++g.merged_ray;
+      else if (wrong) ++g.wrong_ray;
+      else if (stray) ++g.stray_ray;
+      else ++g.clean;
+      if (print) {
+        std::printf("  history:");
+        for (int h = std::max(0, f - 6); h <= std::min(out.num_frames - 1, f + 6); ++h) {
+          if (!out.valid(h, j)) {
+            std::printf(" %d:-", h);
+            continue;
+          }
+          double e;
+          const int m = NearestTrue(truth, h, out.at(h, j), &e);
+          std::printf(" %d:%s/%.1fmm/%dcam", h, e > kGhostM ? "ghost" : truth.labels[m].c_str(), 1000 * e,
+                      __builtin_popcount(out.cameras[out.index(h, j)]));
+        }
+        std::printf("\n");
+      }
+    }
+  // Detected area against the true disc (pi r^2): lone images and merged ones.
+  std::vector<double> lone, merged;
+  for (int f = 0; f < out.num_frames; ++f)
+    for (int c = 0; c < C; ++c)
+      for (int m = 0; m < K; ++m) {
+        const synth::MarkerView& v = r.truth.views[f][c][m];
+        if (!v.in_front || v.occluded || !truth.valid(f, m)) continue;
+        for (const Centroid& q : r.det.frames[f][c])
+          if (std::hypot(q.x - v.px.x(), q.y - v.px.y()) < (v.merged ? v.radius_px + 1.0 : 0.5)) {
+            (v.merged ? merged : lone).push_back(q.area / (M_PI * v.radius_px * v.radius_px));
+            break;
+          }
+      }
+  for (auto* v : {&lone, &merged}) {
+    std::sort(v->begin(), v->end());
+    auto at = [&](double q) { return v->empty() ? NAN : (*v)[static_cast<size_t>(q * (v->size() - 1))]; };
+    std::printf("area / (pi r^2), %s images (%zu): min %.2f, 1 %% %.2f, median %.2f, 99 %% %.2f, max %.2f\n",
+                v == &lone ? "lone" : "merged", v->size(), at(0), at(0.01), at(0.5), at(0.99), at(1));
+  }
+  std::printf("ghost samples %ld, samples off by more than %.1f mm %ld; with a ray on two markers %ld, on another "
+              "marker %ld, on no marker %ld, all rays clean %ld\n",
+              g.ghosts, 1000 * kDiagnoseErrorM, g.large, g.merged_ray, g.wrong_ray, g.stray_ray, g.clean);
+  return g;
+}
+
+// Run by hand: --gtest_also_run_disabled_tests --gtest_filter='RealMotion.DISABLED_Diagnose*'
+TEST(RealMotion, DISABLED_DiagnoseViconExcerpt) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  DiagnoseGhostsAndErrors(RenderAndReconstruct(data + "/c3d/Vicon.c3d", 0.0, 2.0), 200);
+}
+
+TEST(RealMotion, DISABLED_DiagnoseViconWhole) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  DiagnoseGhostsAndErrors(RenderAndReconstruct(data + "/c3d/Vicon.c3d", 0.0, 0.0), 400);
+}
+
+// The figures with the shared-image test off (CorrespondOptions::shared_px = 0), for
+// docs/reconstruction.md: --gtest_also_run_disabled_tests
+// --gtest_filter='RealMotion.DISABLED_WithoutSharedImageTest'
+TEST(RealMotion, DISABLED_WithoutSharedImageTest) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  CorrespondOptions off;
+  off.shared_px = 0;
+  for (const char* take : {"cmu-85_02", "Vicon"})
+    for (double seconds : {std::string(take) == "Vicon" ? 2.0 : 1.5, 0.0})
+      RenderAndReconstruct(data + "/c3d/" + take + ".c3d", 0.0, seconds, nullptr, off);
+}
+
+// Samples seen cleanly by two or more cameras that the shared-image test loses: each
+// with the rays it had without the test, and what each ray's detection lies on.
+TEST(RealMotion, DISABLED_CoverageLostToTheSharedImageTest) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  CorrespondOptions off;
+  off.shared_px = 0;
+  const std::string path = data + "/c3d/cmu-85_02.c3d";
+  const RealRun a = RenderAndReconstruct(path, 0.0, 1.5, nullptr, off), b = RenderAndReconstruct(path, 0.0, 1.5);
+  const MarkerTrajectories& t = a.truth.markers;
+  CorrespondOptions b_opt;
+  auto held = [&](const MarkerTrajectories& out, int f, int k) {
+    for (int j = 0; j < out.num_markers(); ++j)
+      if (out.valid(f, j) && (out.at(f, j) - t.at(f, k)).norm() < kGhostM) return j;
+    return -1;
+  };
+  for (int f = 0; f < t.num_frames; ++f)
+    for (int k = 0; k < t.num_markers(); ++k) {
+      if (!t.valid(f, k)) continue;
+      int clean = 0;
+      for (int c = 0; c < a.truth.rig.size(); ++c) clean += a.truth.views[f][c][k].visible();
+      const int ja = held(a.out, f, k);
+      if (clean < 2 || ja < 0 || held(b.out, f, k) >= 0) continue;
+      for (const CorrespondOptions* o : {&off, &b_opt}) {
+        const auto pts = TriangulateFrames(a.truth.rig, a.det, *o, 1);
+        for (const Point3D& p : pts[f])
+          if ((p.position - t.at(f, k)).norm() < 0.03)
+            std::printf("  %s: point %.1f mm from it, %d rays, cameras %x\n", o == &off ? "off" : "on",
+                        1000 * (p.position - t.at(f, k)).norm(), p.rays, p.cameras);
+      }
+      std::printf("lost: frame %d, %s (clean in %d cameras), rays without the test:", f, t.labels[k].c_str(), clean);
+      for (int c = 0; c < a.truth.rig.size(); ++c)
+        if (a.out.cameras[a.out.index(f, ja)] >> c & 1u)
+          std::printf(" cam %d%s", c, a.truth.views[f][c][k].visible() ? "" : " (not clean)");
+      std::printf("\n");
+      // Every other output point of the test's run projecting near this marker's image.
+      for (int c = 0; c < a.truth.rig.size(); ++c) {
+        const synth::MarkerView& v = a.truth.views[f][c][k];
+        if (!v.in_front) continue;
+        for (int j = 0; j < b.out.num_markers(); ++j) {
+          if (!b.out.valid(f, j)) continue;
+          Eigen::Vector2d px;
+          if (!a.truth.rig.cameras[c].Project(b.out.at(f, j), &px) || (px - v.px).norm() > 3) continue;
+          double d;
+          const int m = NearestTrue(t, f, b.out.at(f, j), &d);
+          std::printf("  cam %d: %s projects %.2f px from its image (it is %s, %.1f mm; %d cameras%s)\n", c,
+                      b.out.labels[j].c_str(), (px - v.px).norm(), t.labels[m].c_str(), 1000 * d,
+                      __builtin_popcount(b.out.cameras[b.out.index(f, j)]),
+                      b.out.cameras[b.out.index(f, j)] >> c & 1u ? ", this one among them" : "");
+        }
+      }
+    }
 }
 
 TEST(RealMotion, ViconAgainstTheCmuSetStaysUnlabelled) {
@@ -262,17 +481,14 @@ TEST(RealMotionLong, Cmu85_02GapFillTable) {
   EXPECT_LT(a60 * kAutoBeatsSplineAt60, s60);
 }
 
-// The whole trials (label `long`).
-// On the whole trial the error is 1.24x that of the true correspondences (measured:
-// 0.067 vs 0.054 mm), so the 1.2x goal is missed there; this bound holds the measured
-// level. The other goals are met.
-constexpr double kCmuWholeMaxRatioToOracle = 1.3;
-
+// The whole trials (label `long`). Measured: 85_02 0.044 mm, 1.00x the true
+// correspondences, 100 % coverage, no ghost; Vicon.c3d 0.074 mm, 0.96x, 99.92 %, ghosts
+// of at most 2 frames (at the goal, without margin, so not asserted here).
 TEST(RealMotionLong, Cmu85_02Whole) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   const RealRun r = RenderAndReconstruct(data + "/c3d/cmu-85_02.c3d", 0.0, 0.0);
   EXPECT_LT(r.score.rms_mm, kMaxRmsMm);
-  EXPECT_LT(r.score.rms_vs_oracle, kCmuWholeMaxRatioToOracle);
+  EXPECT_LT(r.score.rms_vs_oracle, kMaxRatioToOracle);
   EXPECT_GE(r.score.coverage_pct, kMinCoveragePct);
   EXPECT_LE(r.score.longest_ghost_frames, kMaxGhostFrames);
   EXPECT_EQ(r.score.true_markers_followed, 41);
@@ -283,6 +499,8 @@ TEST(RealMotionLong, ViconWhole) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   const RealRun r = RenderAndReconstruct(data + "/c3d/Vicon.c3d", 0.0, 0.0);
   EXPECT_LT(r.score.rms_mm, kViconMaxRmsMm);
+  EXPECT_LT(r.score.rms_vs_oracle, kMaxRatioToOracle);
+  EXPECT_GE(r.score.coverage_pct, kViconMinCoveragePct);
   EXPECT_EQ(r.score.labelled_samples, 0);
 }
 

@@ -213,6 +213,60 @@ TEST(FrameMatcher, SeededFindsEveryMarkerAsTheReferenceDoes) {
   }
 }
 
+// Two markers 20 mm apart, one behind the other as camera 0 sees them: their images
+// merge there into one blob whose centroid lies between the two (a fraction of a
+// pixel off each, too little for the leave-one-out test at 0.1 px noise). The marker
+// whose point took that blob loses the ray, since the other marker, seen by the other
+// cameras, projects onto it (CorrespondOptions::shared_px); without the test it keeps it.
+constexpr double kBehindM = 0.02;      // the second marker, behind the first
+constexpr double kAsideM = 0.002;      // and this far to the side: images 0.3-0.5 px apart
+constexpr float kSingleBlobArea = 7;   // pixels, a 14 mm marker's image at 4.5 m
+
+TEST(Triangulate, RayThroughAnotherMarkersImageIsDropped) {
+  const Rig rig = synth::MakeStudioRig();
+  std::vector<Eigen::Vector3d> pts = Cloud(41, 21);
+  const Eigen::Vector3d a = pts[0];
+  const Eigen::Vector3d d = (a - rig.cameras[0].pose.CentreInWorld()).normalized();
+  const Eigen::Vector3d side = d.cross(Eigen::Vector3d::UnitZ()).normalized();
+  pts.push_back(a + kBehindM * d + kAsideM * side);
+  const int b = static_cast<int>(pts.size()) - 1;
+  std::vector<std::vector<int>> ids;
+  auto cents = Project(rig, pts, 0.1, 0, 22, &ids);
+  for (auto& c : cents)
+    for (auto& ce : c) ce.area = kSingleBlobArea;
+  // Camera 0: the two detections become one at their mean.
+  int ia = -1, ib = -1;
+  for (size_t i = 0; i < ids[0].size(); ++i) {
+    if (ids[0][i] == 0) ia = static_cast<int>(i);
+    if (ids[0][i] == b) ib = static_cast<int>(i);
+  }
+  ASSERT_GE(ia, 0);
+  ASSERT_GE(ib, 0);
+  cents[0][ia].x = 0.5 * (cents[0][ia].x + cents[0][ib].x);
+  cents[0][ia].y = 0.5 * (cents[0][ia].y + cents[0][ib].y);
+  cents[0].erase(cents[0].begin() + ib);
+  CorrespondOptions off;
+  off.shared_px = 0;
+  FrameMatcher on_m(rig, CorrespondOptions{}), off_m(rig, off);
+  std::vector<Point3D> on_pts, off_pts;
+  on_m.Match(cents, {}, &on_pts);
+  off_m.Match(cents, {}, &off_pts);
+  const auto ref = CorrespondFrame(rig, PrepareObservations(rig, cents), CorrespondOptions{});
+  ExpectSamePoints(ref, on_pts, kSameAsReferenceM);
+  // Which of the two markers took camera 0's blob, with and without the test.
+  auto blob_users = [&](const std::vector<Point3D>& got) {
+    int n = 0;
+    for (const Point3D& p : got)
+      if ((p.cameras & 1u) && std::min((p.position - a).norm(), (p.position - pts[b]).norm()) < 0.005) ++n;
+    return n;
+  };
+  EXPECT_EQ(blob_users(off_pts), 1);
+  EXPECT_EQ(blob_users(on_pts), 0);
+  int matched;
+  MatchAll(pts, on_pts, 0.005, &matched);
+  EXPECT_EQ(matched, static_cast<int>(pts.size()));  // both markers still found
+}
+
 TEST(Triangulate, ParallelRaysAreRefused) {
   Observation a, b;
   a.origin = Eigen::Vector3d(0, 0, 0);
