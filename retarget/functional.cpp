@@ -128,6 +128,10 @@ CentreEstimate SphereCentre(const std::vector<std::vector<Eigen::Vector3d>>& pts
   e.in_parent = c;
   e.frames = rows;
   e.rms = std::sqrt(sq / rows);
+  // Standard error of the centre: rms^2 (J^T J)^-1, its centre block's largest axis.
+  const Eigen::MatrixXd cov = AtA.ldlt().solve(Eigen::MatrixXd::Identity(n, n));
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> ce(cov.topLeftCorner<3, 3>());
+  e.standard_error = e.rms * std::sqrt(std::max(0.0, ce.eigenvalues()[2]));
   return e;
 }
 

@@ -33,6 +33,7 @@ struct CentreEstimate {
   double rms = 0;       // metres: disagreement of the two sides (SCoRE) or sphere residual
   int frames = 0;       // frames used
   double conditioning = 0;  // smallest / largest singular value: near 0 = not exercised
+  double standard_error = 0;  // metres, sphere fit only: the centre's along its weakest axis
 };
 
 CentreEstimate ScoreCentre(const std::vector<Eigen::Isometry3d>& parent,

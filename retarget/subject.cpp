@@ -22,7 +22,11 @@ bool SubjectOptions::IsValid(std::string* e) const {
   if (max_frames < 10) return *e = "max frames must be >= 10", false;
   if (!(tpose_seconds >= 0)) return *e = "T-pose seconds must be >= 0", false;
   if (!(marker_prior_m > 0 && bone_prior_m > 0)) return *e = "priors must be positive", false;
-  if (!(distance_sigma_m > 0 && functional_sigma_m > 0)) return *e = "sigmas must be positive", false;
+  if (!(distance_sigma_m > 0 && functional_sigma_m > 0 && anatomical_sigma_ratio > 0))
+    return *e = "sigmas must be positive", false;
+  if (!(anchor_radius_m > 0)) return *e = "anchor radius must be positive", false;
+  if (!(min_score_conditioning >= 0 && max_cluster_rms_m > 0 && max_sphere_error_m > 0))
+    return *e = "functional centre checks must be positive", false;
   if (!(robust_scale > 0)) return *e = "robust scale must be positive", false;
   if (max_iterations < 1) return *e = "max iterations must be >= 1", false;
   for (const auto& d : distances)
@@ -146,6 +150,28 @@ struct OriginDistancePrior {
   }
 };
 
+// A joint's rest position relative to the mean rest position of the markers around it
+// (its anchors: on its parent segment, offsets in the parent's frame, or on its own
+// segment, where the joint is the origin) = `target`. All rest frames are parallel (the
+// rest pose has zero angles), so the difference is linear in the offsets. Blocks: the
+// joint's offset, then the parent-side anchors, then the own-side anchors.
+struct AnatomicalPrior {
+  Eigen::Vector3d target;
+  int n_parent, n_own;
+  double w;
+  template <typename T>
+  bool operator()(T const* const* p, T* r) const {
+    const int n = n_parent + n_own;
+    for (int a = 0; a < 3; ++a) {
+      T s(0);
+      for (int k = 0; k < n_parent; ++k) s += p[1 + k][a] - p[0][a];
+      for (int k = 0; k < n_own; ++k) s += p[1 + n_parent + k][a];
+      r[a] = (s / T(n) - T(target[a])) * T(w);
+    }
+    return true;
+  }
+};
+
 void ScaleSkeleton(double s, Skeleton* sk, MarkerSet* ms) {
   for (Joint& j : sk->joints) j.offset *= s;
   for (MarkerDef& m : ms->markers) m.offset_in_segment *= s;
@@ -226,6 +252,23 @@ Subject CalibrateSubject(const Skeleton& tmpl, const MarkerSet& tms, const Marke
     std::vector<std::vector<char>> valid_of(J);
     for (int j = 0; j < J; ++j)
       if (seg_cols[j].size() >= 3) ClusterFrames(trial, seg_cols[j], &frames_of[j], &valid_of[j]);
+    // How rigidly each cluster moves: the RMS distance of its markers from their
+    // reference shape carried by the cluster's frame.
+    std::vector<double> cluster_rms(J, 0.0);
+    for (int j = 0; j < J; ++j) {
+      if (seg_cols[j].size() < 3) continue;
+      int f0 = 0;
+      while (f0 < trial.num_frames && !valid_of[j][f0]) ++f0;
+      double sq = 0;
+      long cnt = 0;
+      for (int f = f0; f < trial.num_frames; ++f)
+        if (valid_of[j][f])
+          for (int col : seg_cols[j]) {
+            sq += (frames_of[j][f] * trial.at(f0, col) - trial.at(f, col)).squaredNorm();
+            ++cnt;
+          }
+      cluster_rms[j] = cnt ? std::sqrt(sq / cnt) : 0;
+    }
     for (int j = 0; j < J; ++j) {
       const int p = sk.joints[j].parent;
       if (p < 0 || sk.joints[j].end_site) continue;
@@ -236,7 +279,8 @@ Subject CalibrateSubject(const Skeleton& tmpl, const MarkerSet& tms, const Marke
         std::vector<char> v(trial.num_frames);
         for (int f = 0; f < trial.num_frames; ++f) v[f] = valid_of[p][f] && valid_of[j][f];
         const CentreEstimate e = ScoreCentre(frames_of[p], frames_of[j], v);
-        if (e.frames < 30 || e.rms > 0.005 || e.conditioning < 1e-3) continue;
+        if (e.frames < 30 || e.rms > 0.005 || e.conditioning < o.min_score_conditioning) continue;
+        if (cluster_rms[p] > o.max_cluster_rms_m || cluster_rms[j] > o.max_cluster_rms_m) continue;
         for (int f = 0; f < trial.num_frames; ++f)
           if (v[f]) fn.world[f] = frames_of[p][f] * e.in_parent;
         c.method = "score";
@@ -253,6 +297,7 @@ Subject CalibrateSubject(const Skeleton& tmpl, const MarkerSet& tms, const Marke
         }
         const CentreEstimate e = SphereCentre(pts);
         if (e.frames < 30 || e.rms > 0.005 || e.conditioning < 1e-3) continue;
+        if (cluster_rms[fixed] > o.max_cluster_rms_m || e.standard_error > o.max_sphere_error_m) continue;
         for (int f = 0; f < trial.num_frames; ++f)
           if (valid_of[fixed][f]) fn.world[f] = frames_of[fixed][f] * e.in_parent;
         c.method = "sphere";
@@ -377,6 +422,68 @@ Subject CalibrateSubject(const Skeleton& tmpl, const MarkerSet& tms, const Marke
     } else {
       throw Error("subject calibration: distance " + d.marker + "-" + d.joint +
                   ": the joint is neither the marker's segment nor its child");
+    }
+  }
+  // Anatomical places for the joints the trial leaves without a functional centre (not
+  // exercised, or not cleanly): each joint held where the template has it relative to
+  // the markers around it, as firmly as one more marker in every frame, so that the
+  // marker fit cannot slide it along the directions the motion does not show.
+  if (o.anatomical_priors) {
+    std::vector<char> has_centre(J, 0);
+    for (const Functional& fn : functional) has_centre[fn.joint] = 1;
+    // Joints with a measured marker-to-joint distance are held by the measurement (the
+    // template's own distances, the default, say no more than the anatomical place).
+    std::vector<char> has_distance(J, 0);
+    for (const MarkerJointDistance& d : o.distances) has_distance[sk.Find(d.joint)] = 1;
+    std::vector<Eigen::Vector3d> rest_joint(J);
+    for (int j = 0; j < J; ++j)  // parents come first
+      rest_joint[j] = sk.joints[j].offset +
+                      (sk.joints[j].parent >= 0 ? rest_joint[sk.joints[j].parent] : Eigen::Vector3d::Zero());
+    for (int j = 0; j < J; ++j) {
+      const int p = sk.joints[j].parent;
+      if (p < 0 || sk.joints[j].end_site || !joint_used[j] || has_centre[j] || has_distance[j]) continue;
+      std::vector<int> par, own;
+      std::vector<std::pair<double, int>> parent_by_distance;
+      for (size_t m = 0; m < marker_off.size(); ++m) {
+        if (!marker_used[m]) continue;
+        const int seg = sk.Find(out.markerset.markers[m].segment);
+        if (seg != p && seg != j) continue;
+        const double d = (rest_joint[seg] + marker_off[m] - rest_joint[j]).norm();
+        if (d < o.anchor_radius_m) (seg == p ? par : own).push_back(static_cast<int>(m));
+        if (seg == p) parent_by_distance.push_back({d, static_cast<int>(m)});
+      }
+      // No marker over the joint: the parent's two nearest (the lumbar joint from the
+      // posterior pelvis markers, the neck from C7 and CLAV).
+      if (par.empty() && own.empty()) {
+        std::sort(parent_by_distance.begin(), parent_by_distance.end());
+        for (size_t k = 0; k < std::min<size_t>(2, parent_by_distance.size()); ++k)
+          par.push_back(parent_by_distance[k].second);
+      }
+      if (par.empty() && own.empty()) continue;
+      Eigen::Vector3d target = Eigen::Vector3d::Zero();
+      double reach = 0;  // mean distance of the anchors from the joint
+      for (int m : par) {
+        target += marker_off[m] - sk.joints[j].offset;
+        reach += (marker_off[m] - sk.joints[j].offset).norm();
+      }
+      for (int m : own) {
+        target += marker_off[m];
+        reach += marker_off[m].norm();
+      }
+      target /= double(par.size() + own.size());
+      reach /= double(par.size() + own.size());
+      // The further the markers, the less they say: sigma a share of their distance.
+      const double sigma = std::max(o.anatomical_sigma_ratio * reach, 1e-3);
+      const double w = 0.001 / sigma * std::sqrt(double(all.size()));
+      auto* fn = new ceres::DynamicAutoDiffCostFunction<AnatomicalPrior, 4>(
+          new AnatomicalPrior{target, static_cast<int>(par.size()), static_cast<int>(own.size()), w});
+      std::vector<double*> blocks{joint_off[j].data()};
+      fn->AddParameterBlock(3);
+      for (int m : par) fn->AddParameterBlock(3), blocks.push_back(marker_off[m].data());
+      for (int m : own) fn->AddParameterBlock(3), blocks.push_back(marker_off[m].data());
+      fn->SetNumResiduals(3);
+      problem.AddResidualBlock(fn, nullptr, blocks);
+      sum.anatomical.push_back(sk.joints[j].name);
     }
   }
   ceres::Solver::Options so;

@@ -10,8 +10,12 @@
 //    joint's offset in its parent, every marker's offset in its segment, fitting the
 //    markers (Cauchy loss) and the functional centres, with the T-pose frames held at
 //    zero joint angles (the skeleton's rest pose is the subject's T-pose), weak priors
-//    to the template, and measured marker-to-joint distances where a hinge leaves the
-//    joint's place along its axis unseen (the knee inside its knee marker).
+//    to the template, measured marker-to-joint distances where a hinge leaves the
+//    joint's place along its axis unseen (the knee inside its knee marker), and, for
+//    the joints the trial leaves without a trustworthy functional centre, their
+//    anatomical place: where the template has the joint relative to the markers over
+//    it (the elbow beside its elbow marker, the wrist between the wrist markers, the
+//    lumbar joint ahead of the posterior pelvis markers), as firm as a marker.
 #pragma once
 #include <string>
 #include <vector>
@@ -40,6 +44,21 @@ struct SubjectOptions {
   double robust_scale = 0.02;        // metres: Cauchy scale on marker residuals
   bool scale_template = true;        // scale the template to the subject first
   bool functional_centres = true;    // use SCoRE / sphere-fit centres
+  // A functional centre is only trusted where the motion determines it: SCoRE's
+  // conditioning (smallest / largest singular value) at least this (below it the two
+  // segments turned about little more than one axis), and every cluster it rests on
+  // rigid, its markers within this RMS of their shape (skin or a second bone under the
+  // markers bias the centre).
+  double min_score_conditioning = 0.02;
+  double max_cluster_rms_m = 0.002;
+  double max_sphere_error_m = 0.002;  // a sphere-fit centre's standard error at most this
+  // Joints without a functional centre held at the template's place relative to the
+  // markers around them (within anchor_radius_m; else the parent's two nearest), in
+  // every frame used, with a sigma of this share of the markers' distance from the
+  // joint (4.5 mm for an elbow under its marker, 12 mm for the lumbar joint).
+  bool anatomical_priors = true;
+  double anatomical_sigma_ratio = 0.1;
+  double anchor_radius_m = 0.08;
   // Measured distances; empty means the template's own (after scaling) for the joints
   // that a hinge leaves unseen: knees and ankles of the built-in marker set.
   std::vector<MarkerJointDistance> distances;
@@ -59,6 +78,7 @@ struct SubjectSummary {
     int frames = 0;
   };
   std::vector<Centre> functional;    // joints given a functional centre
+  std::vector<std::string> anatomical;  // joints held at their anatomical place instead
   double seconds = 0;
 };
 

@@ -26,10 +26,11 @@ namespace {
 
 constexpr double kJointPositionGoalM = 0.010;  // issue goal: 10 mm RMS over the solved joints
 constexpr double kLabelledShare = 0.99;        // labelled samples of the take (measured 100 %)
-// What the excerpt holds today (docs/solving.md): hips and knees within the issue's
-// 10 mm (measured 2.2-7.1 mm RMS), wrists measured 1.5 and 1.3 mm RMS. The trunk, neck,
-// shoulders, right elbow and feet are further off: the goal is not met.
-constexpr double kHipKneeTolM = kJointPositionGoalM;
+// What the excerpt holds today (docs/solving.md): hips, knees and elbows within the
+// issue's 10 mm (measured 1.9-7.0 mm RMS), wrists measured 1.3 and 1.8 mm RMS. The
+// trunk, neck, shoulders and feet are further off on the excerpt (its 0.5 s leave them
+// unexercised); over the whole trial the goal is met.
+constexpr double kHipKneeElbowTolM = kJointPositionGoalM;
 constexpr double kWristTolM = 0.003;
 
 struct JointError {
@@ -150,6 +151,7 @@ void Print(const TakeResult& r) {
               r.subject.seconds, 1000 * r.ik.rms_residual_m);
   for (const auto& c : r.subject.functional)
     std::printf("  functional %-14s %-6s rms %.2f mm (%d)\n", c.joint.c_str(), c.method.c_str(), 1000 * c.rms_m, c.frames);
+  for (const std::string& j : r.subject.anatomical) std::printf("  anatomical %s\n", j.c_str());
   for (const JointError& e : r.joints) std::printf("  %-14s %6.2f mm RMS\n", e.joint.c_str(), 1000 * e.rms_m);
   std::printf("joint positions: %.2f mm RMS\n", 1000 * r.rms_m);
 }
@@ -167,12 +169,13 @@ TEST(CmuTake, Trial01ExcerptLabelsAndSolvesLegsAndWrists) {
   const TakeResult r = RunCmuTake(data, 60, 60);
   Print(r);
   EXPECT_GT(r.labelled, kLabelledShare);
-  for (const char* j : {"LeftUpLeg", "LeftLeg", "RightUpLeg", "RightLeg"}) EXPECT_LT(JointRms(r, j), kHipKneeTolM) << j;
+  for (const char* j : {"LeftUpLeg", "LeftLeg", "RightUpLeg", "RightLeg", "LeftForeArm", "RightForeArm"})
+    EXPECT_LT(JointRms(r, j), kHipKneeElbowTolM) << j;
   for (const char* j : {"LeftHand", "RightHand"}) EXPECT_LT(JointRms(r, j), kWristTolM) << j;
 }
 
-// The issue's figure: the whole trial (2751 frames, minutes), against the 10 mm goal,
-// which is not met (docs/solving.md). Run with --gtest_also_run_disabled_tests.
+// The issue's figure: the whole trial (2751 frames, minutes), against the 10 mm goal
+// (measured 7.22 mm, docs/solving.md). Run with --gtest_also_run_disabled_tests.
 TEST(CmuTake, DISABLED_Trial01Full) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   const TakeResult r = RunCmuTake(data, 0, 0);

@@ -26,6 +26,11 @@ constexpr double kWristFromOneMarkerTolM = 0.006;  // measured 5.5 mm (see below
 constexpr double kCentreTolM = 0.002;       // functional centre from exact markers
 constexpr double kPlaneNormalTolM = 1e-9;   // plane-normal construction, exact data
 constexpr double kNearJointM = 0.08;        // a marker this close to a joint is "over" it
+// Joints a walk leaves to their anatomical place (measured 4.8 mm at worst; without the
+// anatomical places 57 mm, the left wrist, and 18-20 mm, hips to lower spine): the
+// truth's markers sit up to 8 mm per axis from the template's, which is what such a
+// place can be off by.
+constexpr double kAnatomicalPlaceTolM = 0.008;
 
 // The built-in body with other proportions and markers placed a little differently.
 void MakeTruthSubject(Skeleton* s, MarkerSet* ms) {
@@ -122,6 +127,47 @@ TEST(Subject, RecoversBoneLengthsAndJointAnglesFromTheRangeOfMotion) {
   // Against the marker noise (3D RMS), the goal; and against the true model's residual.
   EXPECT_LT(s_got.rms_residual_m, kResidualRatio * kNoiseM * std::sqrt(3.0));
   EXPECT_LT(s_got.rms_residual_m, kResidualVsTrueModel * s_true.rms_residual_m);
+}
+
+// A walk turns the trunk little on the pelvis and the elbows about one axis: no
+// trustworthy functional centre there, so those joints come from their anatomical place
+// (the template's relative to the markers over them), not from wherever the marker fit
+// slides them.
+TEST(Subject, HoldsJointsAWalkDoesNotExerciseAtTheirAnatomicalPlace) {
+  Skeleton truth;
+  MarkerSet truth_ms;
+  MakeTruthSubject(&truth, &truth_ms);
+  synth::PerformanceOptions wo;
+  wo.seconds = 3.0;
+  const MarkerTrajectories trial = Noisy(synth::MarkerTrajectoriesOf(truth, truth_ms, synth::MakePerformance(truth, wo)), 33);
+  SubjectOptions so;
+  so.tpose_seconds = wo.tpose_seconds;
+  so.max_frames = 120;
+  // Joints whose place the walk leaves to the priors, as distances between joints.
+  const std::vector<std::pair<std::string, std::string>> pairs = {
+      {"LeftArm", "LeftForeArm"}, {"RightArm", "RightForeArm"}, {"LeftForeArm", "LeftHand"},
+      {"RightForeArm", "RightHand"}, {"LeftUpLeg", "Spine"}, {"RightUpLeg", "Spine"}, {"Spine", "Neck"}};
+  auto worst = [&](const Subject& got, const SubjectSummary& sum) {
+    double w = 0;
+    for (const auto& [a, b] : pairs) {
+      const int ia = truth.Find(a), ib = truth.Find(b);
+      Eigen::Vector3d ta = Eigen::Vector3d::Zero(), tb = ta, ga = ta, gb = ta;
+      for (int j = ia; j >= 0; j = truth.joints[j].parent) ta += truth.joints[j].offset, ga += got.skeleton.joints[j].offset;
+      for (int j = ib; j >= 0; j = truth.joints[j].parent) tb += truth.joints[j].offset, gb += got.skeleton.joints[j].offset;
+      const double e = std::abs((ga - gb).norm() - (ta - tb).norm());
+      std::printf("  %s-%s err %.2f mm\n", a.c_str(), b.c_str(), 1000 * e);
+      w = std::max(w, e);
+    }
+    for (const auto& c : sum.functional)
+      std::printf("  functional %-14s %-6s rms %.2f mm (%d)\n", c.joint.c_str(), c.method.c_str(), 1000 * c.rms_m, c.frames);
+    for (const std::string& j : sum.anatomical) std::printf("  anatomical %s\n", j.c_str());
+    std::printf("  %.1f s\n", sum.seconds);
+    return w;
+  };
+  SubjectSummary sum;
+  const double err = worst(CalibrateSubject(BuiltinSkeleton(), BuiltinMarkerSet(), trial, so, &sum), sum);
+  EXPECT_FALSE(sum.anatomical.empty());
+  EXPECT_LT(err, kAnatomicalPlaceTolM);
 }
 
 TEST(Functional, ScoreAndSphereFindAJointCentre) {
