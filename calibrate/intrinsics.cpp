@@ -1,8 +1,14 @@
-// Intrinsic calibration with outlier-view rejection and parameter uncertainties.
+// Intrinsic calibration with outlier-view and outlier-point rejection and parameter
+// uncertainties; fisheye-kb fitted with Ceres from a focal-length search.
 #include "calibrate/intrinsics.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 
 #include <Eigen/Cholesky>
 #include <opencv2/calib3d.hpp>
@@ -16,6 +22,8 @@ bool IntrinsicsOptions::IsValid(std::string* e) const {
   if (min_points_per_view < 4) return *e = "min_points_per_view must be at least 4", false;
   if (min_views < 2) return *e = "min_views must be at least 2", false;
   if (!(outlier_view_factor > 1)) return *e = "outlier_view_factor must exceed 1", false;
+  if (!(outlier_point_sigmas > 1)) return *e = "outlier_point_sigmas must exceed 1", false;
+  if (!(outlier_point_min_px > 0)) return *e = "outlier_point_min_px must be positive", false;
   return true;
 }
 
@@ -26,10 +34,14 @@ struct Fit {
   std::vector<cv::Mat> rvecs, tvecs;
   cv::Mat std_intr;  // OpenCV's order: fx fy cx cy k1 k2 p1 p2 k3 ...
   double rms = 0;
+  std::vector<int> unposed;  // fisheye: views no board pose was found for (nothing fitted)
 };
 
-Fit RunOpenCv(const std::vector<const BoardView*>& views, const TargetSpec& t, cv::Size size,
-              const IntrinsicsOptions& opt) {
+Fit FitFisheye(const std::vector<const BoardView*>& views, const TargetSpec& t, cv::Size size);
+
+// Calibration of the used views: OpenCV's calibrateCamera for radtan, FitFisheye for KB.
+Fit RunFit(const std::vector<const BoardView*>& views, const TargetSpec& t, cv::Size size,
+           const IntrinsicsOptions& opt) {
   Fit fit;
   if (opt.model == LensModel::kPinholeRadtan) {
     std::vector<std::vector<cv::Point3f>> obj;
@@ -48,22 +60,7 @@ Fit RunOpenCv(const std::vector<const BoardView*>& views, const TargetSpec& t, c
     fit.rms = cv::calibrateCamera(obj, img, size, fit.K, fit.D, fit.rvecs, fit.tvecs, fit.std_intr,
                                   std_ext, per_view, flags);
   } else {
-    std::vector<cv::Mat> obj, img;
-    for (const BoardView* v : views) {
-      cv::Mat o(1, static_cast<int>(v->ids.size()), CV_64FC3), m(1, static_cast<int>(v->ids.size()), CV_64FC2);
-      for (size_t i = 0; i < v->ids.size(); ++i) {
-        const Eigen::Vector3d p = t.Point(v->ids[i]);
-        o.at<cv::Vec3d>(0, static_cast<int>(i)) = cv::Vec3d(p.x(), p.y(), 0);
-        m.at<cv::Vec2d>(0, static_cast<int>(i)) = cv::Vec2d(v->px[i].x(), v->px[i].y());
-      }
-      obj.push_back(o);
-      img.push_back(m);
-    }
-    // Without CALIB_RECOMPUTE_EXTRINSIC fisheye::calibrate keeps its first, poor
-    // board poses and converges badly.
-    const int flags = cv::fisheye::CALIB_RECOMPUTE_EXTRINSIC | cv::fisheye::CALIB_FIX_SKEW;
-    fit.rms = cv::fisheye::calibrate(obj, img, size, fit.K, fit.D, fit.rvecs, fit.tvecs, flags,
-                                     cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 200, 1e-12));
+    fit = FitFisheye(views, t, size);
   }
   return fit;
 }
@@ -173,8 +170,7 @@ void Uncertainty(const std::vector<const BoardView*>& views, const TargetSpec& t
 }
 
 // Standard deviation of a view's board points across their main direction (metres):
-// near zero for points on one line, which pin no homography down (and make
-// fisheye::calibrate's initialisation fail an assertion).
+// near zero for points on one line, which pin no homography (nor board pose) down.
 double SpreadAcross(const BoardView& v, const TargetSpec& t) {
   if (v.ids.size() < 3) return 0;
   Eigen::Vector2d mean = Eigen::Vector2d::Zero();
@@ -189,13 +185,240 @@ double SpreadAcross(const BoardView& v, const TargetSpec& t) {
   return std::sqrt(MinorEigenvalueSym2(cov));
 }
 
+// Board poses of a fit, in the order of its views.
+std::vector<CameraPose> PosesOf(const Fit& f) {
+  std::vector<CameraPose> poses(f.rvecs.size());
+  for (size_t k = 0; k < poses.size(); ++k) {
+    poses[k].rvec = Eigen::Vector3d(f.rvecs[k].at<double>(0), f.rvecs[k].at<double>(1), f.rvecs[k].at<double>(2));
+    poses[k].tvec = Eigen::Vector3d(f.tvecs[k].at<double>(0), f.tvecs[k].at<double>(1), f.tvecs[k].at<double>(2));
+  }
+  return poses;
+}
+
+// Single misplaced corners (a detector's occasional miss by pixels) are taken out of the
+// used views: those further than outlier_point_sigmas robust standard deviations (from
+// the median error, of all views or of their own if that is larger) and
+// outlier_point_min_px from where the fit puts them. A view left with too few points is
+// dropped, saying so. Returns the number of points taken out.
+int RejectOutlierPoints(const std::vector<const BoardView*>& used, const std::vector<int>& used_idx,
+                        const TargetSpec& target, const Intrinsics& K, const std::vector<CameraPose>& poses,
+                        const IntrinsicsOptions& opt, std::vector<BoardView>* all, std::vector<bool>* usable,
+                        IntrinsicsSummary* s) {
+  std::vector<std::vector<double>> norms(used.size());
+  std::vector<double> pooled;
+  for (size_t k = 0; k < used.size(); ++k)
+    for (const auto& e : ViewErrors(*used[k], target, K, poses[k]))
+      norms[k].push_back(e.norm()), pooled.push_back(e.norm());
+  if (pooled.empty()) return 0;
+  std::nth_element(pooled.begin(), pooled.begin() + pooled.size() / 2, pooled.end());
+  // The median length of a 2-D Gaussian error of sd sigma per axis is 1.1774 sigma.
+  constexpr double kMedianToSigma = 1 / 1.1774;
+  const double sigma_all = kMedianToSigma * pooled[pooled.size() / 2];
+  int rejected = 0;
+  for (size_t k = 0; k < used.size(); ++k) {
+    // A view that fits worse as a whole (blur, a lens the model does not quite fit) is
+    // judged by its own spread: only a corner apart from its own view's is misplaced.
+    std::vector<double> own = norms[k];
+    std::nth_element(own.begin(), own.begin() + own.size() / 2, own.end());
+    const double sigma = std::max(sigma_all, kMedianToSigma * own[own.size() / 2]);
+    const double limit = std::max(opt.outlier_point_min_px, opt.outlier_point_sigmas * sigma);
+    const int i_view = used_idx[k];
+    BoardView& v = (*all)[i_view];
+    size_t kept = 0;
+    for (size_t i = 0; i < v.ids.size(); ++i) {
+      if (norms[k][i] > limit) {
+        ++rejected;
+        ++s->views[i_view].points_rejected;
+        continue;
+      }
+      v.ids[kept] = v.ids[i];
+      v.px[kept] = v.px[i];
+      ++kept;
+    }
+    v.ids.resize(kept);
+    v.px.resize(kept);
+    if (static_cast<int>(kept) < opt.min_points_per_view || SpreadAcross(v, target) < 0.5 * target.square) {
+      (*usable)[i_view] = false;
+      s->views[i_view].used = false;
+      s->views[i_view].reason = "too few points left once misplaced corners were taken out";
+    }
+  }
+  return rejected;
+}
+
+// ---- fisheye-kb: an initial guess of our own, then a Ceres refinement ----
+// OpenCV's fisheye::calibrate starts from f = max(width, height) / pi and no distortion;
+// at that focal length the points near an 800 x 600 image's corners are more than 90
+// degrees off axis, their undistortion fails and its homography initialisation asserts
+// (fabs(norm_u1) > 0). Here the focal length is found first by a search over the
+// equidistant lens (KB with no distortion terms, principal point at the image centre,
+// every board posed by PnP), then all parameters and board poses are refined together.
+
+// Points further off axis than this are not used to pose a board during the search (the
+// plane's image is not defined at 90 degrees).
+constexpr double kMaxSearchThetaRad = 1.4;
+
+// Pose of the board from its points' normalised undistorted coordinates: IPPE (planar
+// targets), polished by Levenberg-Marquardt; false when it cannot be solved.
+bool PlanarPose(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img, CameraPose* pose) {
+  if (obj.size() < 4) return false;
+  cv::Mat rv, tv;
+  try {
+    if (!cv::solvePnP(obj, img, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rv, tv, false, cv::SOLVEPNP_IPPE))
+      return false;
+    cv::solvePnPRefineLM(obj, img, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rv, tv);
+  } catch (const cv::Exception&) {
+    return false;
+  }
+  pose->rvec = Eigen::Vector3d(rv.at<double>(0), rv.at<double>(1), rv.at<double>(2));
+  pose->tvec = Eigen::Vector3d(tv.at<double>(0), tv.at<double>(1), tv.at<double>(2));
+  return pose->rvec.allFinite() && pose->tvec.allFinite() && pose->tvec.z() > 0;
+}
+
+// Board pose in a view through an equidistant lens of focal length f centred at c, and
+// the view's RMS (px) with it; +inf when the board cannot be posed.
+double EquidistantViewRms(const BoardView& v, const TargetSpec& t, const Intrinsics& K, CameraPose* pose) {
+  std::vector<cv::Point3d> obj;
+  std::vector<cv::Point2d> img;
+  for (size_t i = 0; i < v.ids.size(); ++i) {
+    const Eigen::Vector2d d((v.px[i].x() - K.cx) / K.fx, (v.px[i].y() - K.cy) / K.fy);
+    const double th = d.norm();  // equidistant: the angle off axis is r / f
+    if (th >= kMaxSearchThetaRad) continue;
+    const Eigen::Vector2d xn = th < 1e-12 ? d : Eigen::Vector2d(d * (std::tan(th) / th));
+    const Eigen::Vector3d p = t.Point(v.ids[i]);
+    obj.emplace_back(p.x(), p.y(), 0);
+    img.emplace_back(xn.x(), xn.y());
+  }
+  if (2 * obj.size() < v.ids.size() || !PlanarPose(obj, img, pose)) return std::numeric_limits<double>::infinity();
+  double sq = 0;
+  for (const auto& e : ViewErrors(v, t, K, *pose)) sq += e.squaredNorm();
+  return std::sqrt(sq / static_cast<double>(v.ids.size()));
+}
+
+// The focal length (px) of the equidistant lens that fits the views best: the median of
+// the views' RMS, minimised over a logarithmic scan and then a finer one around the best.
+double SearchFocal(const std::vector<const BoardView*>& views, const TargetSpec& t, cv::Size size) {
+  Intrinsics K;
+  K.width = size.width;
+  K.height = size.height;
+  K.model = LensModel::kFisheyeKB;
+  K.cx = 0.5 * (size.width - 1);
+  K.cy = 0.5 * (size.height - 1);
+  auto score = [&](double f) {
+    K.fx = K.fy = f;
+    std::vector<double> rms;
+    CameraPose pose;
+    for (const BoardView* v : views) rms.push_back(EquidistantViewRms(*v, t, K, &pose));
+    std::nth_element(rms.begin(), rms.begin() + rms.size() / 2, rms.end());
+    return rms[rms.size() / 2];
+  };
+  // From a 150-degree to a 20-degree field across the diagonal, in steps of 4%, then 0.5%.
+  const double half_diag = 0.5 * std::hypot(size.width, size.height);
+  double best_f = 0, best = std::numeric_limits<double>::infinity();
+  for (double f = half_diag / 2.6; f < half_diag / 0.17; f *= 1.04) {
+    const double r = score(f);
+    if (r < best) best = r, best_f = f;
+  }
+  if (!std::isfinite(best)) return 0;
+  const double centre = best_f;
+  for (int i = -8; i <= 8; ++i) {
+    const double f = centre * std::pow(1.005, i);
+    const double r = score(f);
+    if (r < best) best = r, best_f = f;
+  }
+  return best_f;
+}
+
+// Reprojection of one board point through KB intrinsics {fx fy cx cy k1 k2 k3 k4} at a
+// board pose {rvec tvec} (cam_from_board).
+struct KbReprojection {
+  KbReprojection(const Eigen::Vector3d& p, const Eigen::Vector2d& obs) : P(p), px(obs) {}
+  template <typename T>
+  bool operator()(const T* intr, const T* pose, T* r) const {
+    const T p[3] = {T(P.x()), T(P.y()), T(P.z())};
+    T pc[3];
+    ceres::AngleAxisRotatePoint(pose, p, pc);
+    for (int k = 0; k < 3; ++k) pc[k] += pose[3 + k];
+    if (!(pc[2] > T(1e-9))) return false;
+    const T x = pc[0] / pc[2], y = pc[1] / pc[2];
+    T xd, yd;
+    Intrinsics::DistortWith(LensModel::kFisheyeKB, intr + 4, x, y, &xd, &yd);
+    r[0] = intr[0] * xd + intr[2] - T(px.x());
+    r[1] = intr[1] * yd + intr[3] - T(px.y());
+    return true;
+  }
+  Eigen::Vector3d P;
+  Eigen::Vector2d px;
+};
+
+Fit FitFisheye(const std::vector<const BoardView*>& views, const TargetSpec& t, cv::Size size) {
+  Fit fit;
+  const double f0 = SearchFocal(views, t, size);
+  if (!(f0 > 0)) throw Error("intrinsics: no focal length poses the boards of " + t.text + " (fisheye-kb)");
+  Intrinsics K0;
+  K0.width = size.width;
+  K0.height = size.height;
+  K0.model = LensModel::kFisheyeKB;
+  K0.fx = K0.fy = f0;
+  K0.cx = 0.5 * (size.width - 1);
+  K0.cy = 0.5 * (size.height - 1);
+  std::array<double, 8> intr{K0.fx, K0.fy, K0.cx, K0.cy, 0, 0, 0, 0};
+  std::vector<std::array<double, 6>> poses(views.size());
+  for (size_t k = 0; k < views.size(); ++k) {
+    CameraPose pose;
+    if (!std::isfinite(EquidistantViewRms(*views[k], t, K0, &pose))) {
+      fit.unposed.push_back(static_cast<int>(k));
+      continue;
+    }
+    poses[k] = {pose.rvec.x(), pose.rvec.y(), pose.rvec.z(), pose.tvec.x(), pose.tvec.y(), pose.tvec.z()};
+  }
+  if (!fit.unposed.empty()) return fit;
+
+  ceres::Problem problem;
+  for (size_t k = 0; k < views.size(); ++k)
+    for (size_t i = 0; i < views[k]->ids.size(); ++i)
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<KbReprojection, 2, 8, 6>(
+                                   new KbReprojection(t.Point(views[k]->ids[i]), views[k]->px[i])),
+                               nullptr, intr.data(), poses[k].data());
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_SCHUR;  // board poses eliminated
+  so.max_num_iterations = 200;
+  so.function_tolerance = 1e-14;
+  so.parameter_tolerance = 1e-12;
+  so.gradient_tolerance = 1e-14;
+  so.num_threads = 1;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  bool finite = summary.termination_type != ceres::FAILURE && intr[0] > 0 && intr[1] > 0;
+  for (double v : intr) finite = finite && std::isfinite(v);
+  if (!finite)
+    throw Error("intrinsics: the fisheye-kb calibration from the " + std::to_string(views.size()) + " views of " +
+                t.text + " diverged (" + summary.message + ")");
+  fit.K = (cv::Mat_<double>(3, 3) << intr[0], 0, intr[2], 0, intr[1], intr[3], 0, 0, 1);
+  fit.D = (cv::Mat_<double>(1, 4) << intr[4], intr[5], intr[6], intr[7]);
+  double sq = 0;
+  long n = 0;
+  const Intrinsics K = ToIntrinsics(fit, size.width, size.height, LensModel::kFisheyeKB);
+  for (size_t k = 0; k < views.size(); ++k) {
+    fit.rvecs.push_back((cv::Mat_<double>(3, 1) << poses[k][0], poses[k][1], poses[k][2]));
+    fit.tvecs.push_back((cv::Mat_<double>(3, 1) << poses[k][3], poses[k][4], poses[k][5]));
+    CameraPose pose;
+    pose.rvec = Eigen::Vector3d(poses[k][0], poses[k][1], poses[k][2]);
+    pose.tvec = Eigen::Vector3d(poses[k][3], poses[k][4], poses[k][5]);
+    for (const auto& e : ViewErrors(*views[k], t, K, pose)) sq += e.squaredNorm(), ++n;
+  }
+  fit.rms = std::sqrt(sq / static_cast<double>(std::max(1L, n)));  // as OpenCV's figure
+  return fit;
+}
+
 }  // namespace
 
-IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& all, const TargetSpec& target,
+IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& input, const TargetSpec& target,
                                       int width, int height, const IntrinsicsOptions& opt) {
   std::string err;
   if (!opt.IsValid(&err)) throw UsageError("intrinsics: " + err);
   IntrinsicsSummary s;
+  std::vector<BoardView> all = input;  // points found to be outliers are taken out of these
   std::vector<bool> usable(all.size(), false);
   s.views.resize(all.size());
   std::vector<std::string> missing;
@@ -227,53 +450,66 @@ IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& all, const T
   Fit fit;
   std::vector<const BoardView*> used;
   std::vector<int> used_idx;
-  for (int round = 0; round < 10; ++round) {
-    used.clear();
-    used_idx.clear();
-    for (size_t i = 0; i < all.size(); ++i)
-      if (usable[i]) used.push_back(&all[i]), used_idx.push_back(static_cast<int>(i));
-    try {
-      fit = RunOpenCv(used, target, cv::Size(width, height), opt);
-    } catch (const cv::Exception& e) {
-      throw Error("intrinsics: OpenCV could not calibrate from the " + std::to_string(used.size()) + " views of " +
-                  target.text + " (" + e.err + ")");
+  const bool reject_points =
+      opt.reject_points == IntrinsicsOptions::PointRejection::kOn ||
+      (opt.reject_points == IntrinsicsOptions::PointRejection::kAuto && opt.model == LensModel::kFisheyeKB);
+  for (int pass = 0;; ++pass) {
+    for (int round = 0; round < 10; ++round) {
+      for (;;) {
+        used.clear();
+        used_idx.clear();
+        for (size_t i = 0; i < all.size(); ++i)
+          if (usable[i]) used.push_back(&all[i]), used_idx.push_back(static_cast<int>(i));
+        if (count() < opt.min_views)
+          throw Error("intrinsics: only " + std::to_string(count()) + " of " + std::to_string(all.size()) +
+                      " views of " + target.text + " could be posed (need " + std::to_string(opt.min_views) + ")");
+        try {
+          fit = RunFit(used, target, cv::Size(width, height), opt);
+        } catch (const cv::Exception& e) {
+          throw Error("intrinsics: OpenCV could not calibrate from the " + std::to_string(used.size()) +
+                      " views of " + target.text + " (" + e.err + ")");
+        }
+        if (fit.unposed.empty()) break;
+        // Views no board pose fits at the initial focal length are left out, named.
+        for (int k : fit.unposed) {
+          usable[used_idx[k]] = false;
+          s.views[used_idx[k]].used = false;
+          s.views[used_idx[k]].reason = "no board pose fits the initial focal length";
+        }
+      }
+      if (!std::isfinite(fit.rms)) throw Error("intrinsics: the calibration diverged (" + target.text + ")");
+      // Views that fit much worse than the rest (a misdetected board, motion blur) go.
+      const Intrinsics K = ToIntrinsics(fit, width, height, opt.model);
+      const std::vector<CameraPose> fit_poses = PosesOf(fit);
+      std::vector<double> rms;
+      for (size_t k = 0; k < used.size(); ++k) {
+        double sq = 0;
+        for (const auto& e : ViewErrors(*used[k], target, K, fit_poses[k])) sq += e.squaredNorm();
+        rms.push_back(std::sqrt(sq / used[k]->ids.size()));
+      }
+      std::vector<double> sorted = rms;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      const double med = sorted[sorted.size() / 2];
+      int worst = -1;
+      for (size_t k = 0; k < rms.size(); ++k)
+        if (rms[k] > opt.outlier_view_factor * med && rms[k] > opt.outlier_view_min_px &&
+            (worst < 0 || rms[k] > rms[worst]))
+          worst = static_cast<int>(k);
+      if (worst < 0 || count() <= opt.min_views) break;
+      usable[used_idx[worst]] = false;
+      char buf[120];
+      std::snprintf(buf, sizeof(buf), "outlier view: RMS %.2f px against a median of %.2f px", rms[worst], med);
+      s.views[used_idx[worst]].used = false;
+      s.views[used_idx[worst]].reason = buf;
     }
-    if (!std::isfinite(fit.rms)) throw Error("intrinsics: the calibration diverged (" + target.text + ")");
-    // Views that fit much worse than the rest (a misdetected board, motion blur) go.
-    const Intrinsics K = ToIntrinsics(fit, width, height, opt.model);
-    std::vector<double> rms;
-    for (size_t k = 0; k < used.size(); ++k) {
-      CameraPose pose;
-      pose.rvec = Eigen::Vector3d(fit.rvecs[k].at<double>(0), fit.rvecs[k].at<double>(1), fit.rvecs[k].at<double>(2));
-      pose.tvec = Eigen::Vector3d(fit.tvecs[k].at<double>(0), fit.tvecs[k].at<double>(1), fit.tvecs[k].at<double>(2));
-      double sq = 0;
-      for (const auto& e : ViewErrors(*used[k], target, K, pose)) sq += e.squaredNorm();
-      rms.push_back(std::sqrt(sq / used[k]->ids.size()));
-    }
-    std::vector<double> sorted = rms;
-    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-    const double med = sorted[sorted.size() / 2];
-    int worst = -1;
-    for (size_t k = 0; k < rms.size(); ++k)
-      if (rms[k] > opt.outlier_view_factor * med && rms[k] > opt.outlier_view_min_px &&
-          (worst < 0 || rms[k] > rms[worst]))
-        worst = static_cast<int>(k);
-    if (worst < 0 || count() <= opt.min_views) break;
-    usable[used_idx[worst]] = false;
-    char buf[120];
-    std::snprintf(buf, sizeof(buf), "outlier view: RMS %.2f px against a median of %.2f px", rms[worst], med);
-    s.views[used_idx[worst]].used = false;
-    s.views[used_idx[worst]].reason = buf;
+    // Then single misplaced corners go, and the views are fitted again.
+    if (pass == 2 || !reject_points || RejectOutlierPoints(used, used_idx, target, ToIntrinsics(fit, width, height, opt.model),
+                                         PosesOf(fit), opt, &all, &usable, &s) == 0)
+      break;
   }
   s.intrinsics = ToIntrinsics(fit, width, height, opt.model);
   s.rms_px = fit.rms;
-  std::vector<CameraPose> poses;
-  for (size_t k = 0; k < used.size(); ++k) {
-    CameraPose p;
-    p.rvec = Eigen::Vector3d(fit.rvecs[k].at<double>(0), fit.rvecs[k].at<double>(1), fit.rvecs[k].at<double>(2));
-    p.tvec = Eigen::Vector3d(fit.tvecs[k].at<double>(0), fit.tvecs[k].at<double>(1), fit.tvecs[k].at<double>(2));
-    poses.push_back(p);
-  }
+  const std::vector<CameraPose> poses = PosesOf(fit);
   // Per-view figures, for dropped views too.
   constexpr int kGrid = 8;
   std::vector<int> cells(kGrid * kGrid, 0);
@@ -290,7 +526,7 @@ IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& all, const T
     q.rms_px = std::sqrt(sq / all[i].ids.size());
     if (q.used) {
       ++s.views_used;
-      s.points_used += q.points;
+      s.points_used += static_cast<int>(all[i].ids.size());
       for (const auto& p : all[i].px)
         ++cells[std::clamp(static_cast<int>(p.y() / height * kGrid), 0, kGrid - 1) * kGrid +
                 std::clamp(static_cast<int>(p.x() / width * kGrid), 0, kGrid - 1)];

@@ -1,6 +1,7 @@
 // One camera's intrinsics from views of a calibration target: OpenCV's calibrateCamera
-// (pinhole-radtan) or fisheye::calibrate (fisheye-kb), with views that fit badly dropped
-// and reported, and the parameters' standard deviations from the Jacobian at the optimum.
+// (pinhole-radtan) or an equidistant-lens focal search and a Ceres refinement (fisheye-kb),
+// with views that fit badly dropped and reported, single misplaced corners left out, and
+// the parameters' standard deviations from the Jacobian at the optimum.
 #pragma once
 #include <array>
 #include <string>
@@ -17,13 +18,21 @@ struct IntrinsicsOptions {
   int min_views = 3;                  // fewer usable views: an error
   double outlier_view_factor = 3.0;   // a view whose RMS exceeds this x the median is dropped...
   double outlier_view_min_px = 2.0;   // ...if it also exceeds this (a misdetected board, not a blurred one)
+  // Single misplaced corners: a point further off than outlier_point_sigmas robust sds
+  // and than outlier_point_min_px is left out. kAuto: for fisheye-kb only, so that
+  // pinhole-radtan gives calibrateCamera's result on the same points.
+  enum class PointRejection { kAuto, kOff, kOn };
+  PointRejection reject_points = PointRejection::kAuto;
+  double outlier_point_sigmas = 5.0;
+  double outlier_point_min_px = 0.5;
   bool fix_k3 = false;                // radtan: hold k3 at zero (narrow lenses)
   bool IsValid(std::string* error) const;
 };
 
 struct ViewQuality {
   std::string name;
-  int points = 0;
+  int points = 0;             // detected
+  int points_rejected = 0;    // of them, left out as outliers
   double rms_px = 0;          // of this view with the final intrinsics (also when dropped)
   bool used = true;
   std::string reason;         // why it was dropped

@@ -3,6 +3,7 @@
 // misdetected view is dropped and reported.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "board_util.h"
@@ -107,23 +108,92 @@ TEST(BoardIntrinsics, AprilGridPinhole) {
 }
 
 // Missed so far (docs/calibration.md, "Not done yet"): the radtan model as a whole is
-// off by 0.94 px (ChArUco) and 0.57 px (AprilGrid) inside the image (k2 poorly
-// determined), and fisheye::calibrate fails its initialisation's assertion
-// (fabs(norm_u1) > 0) on these partly seen views.
+// off by 0.94 px (ChArUco) and 0.57 px (AprilGrid) inside the image. Leaving misplaced
+// corners out (IntrinsicsOptions::reject_points, off for radtan by default to keep
+// calibrateCamera's result) gives 0.55 and 0.18 px; holding k3 at zero as well, 0.52
+// and 0.18 px, so k3 is not the cause.
 TEST(BoardIntrinsics, DISABLED_LensModelGoal) {
   const Camera cam = RingCamera("ring:1:800x600");
   for (const char* t : {"charuco:9x7:0.03:0.022", "aprilgrid:6x5:0.03:0.3"})
     EXPECT_LT(ModelDifferencePx(cam.intrinsics, Calibrate(cam, t, 20, 11).s.intrinsics), kModelTolPx) << t;
 }
 
-TEST(BoardIntrinsics, DISABLED_CharucoFisheye) {
+// fisheye-kb: the focal length is found by a search over the equidistant lens, then
+// everything is refined together (OpenCV's own fisheye initialisation fails on these
+// partly seen views).
+TEST(BoardIntrinsics, CharucoFisheye) {
   const Camera cam = RingCamera("ring:1:800x600:fisheye");
   ExpectNearTruth(Calibrate(cam, "charuco:9x7:0.03:0.022", 20, 13), cam.intrinsics);
 }
 
-TEST(BoardIntrinsics, DISABLED_AprilGridFisheye) {
+TEST(BoardIntrinsics, AprilGridFisheye) {
   const Camera cam = RingCamera("ring:1:800x600:fisheye");
   ExpectNearTruth(Calibrate(cam, "aprilgrid:6x5:0.03:0.3", 20, 13), cam.intrinsics);
+}
+
+// Exact projections (no rendering) through the fisheye camera: the fit must give the
+// camera back to numerical precision, with a sliver of a board and an empty view among
+// the views skipped and named.
+constexpr double kExactKbParamPx = 1e-3;  // fx fy cx cy from exact points
+constexpr double kExactKbRmsPx = 1e-4;
+
+TEST(BoardIntrinsics, FisheyeFromExactPointsSkipsDegenerateViews) {
+  const Camera cam = RingCamera("ring:1:800x600:fisheye");
+  const TargetSpec spec = TargetSpec::Parse("aprilgrid:6x5:0.03:0.3");
+  const synth::BoardPattern board = PatternFor(spec);
+  Rig rig;
+  rig.cameras.push_back(cam);
+  synth::BoardViewsOptions vo;
+  vo.views = 12;
+  vo.seed = 13;
+  std::vector<BoardView> views;
+  for (const CameraPose& pose : synth::MakeBoardPoses(rig, board, vo)) {
+    BoardView v;
+    v.name = "view" + std::to_string(views.size());
+    v.width = cam.intrinsics.width;
+    v.height = cam.intrinsics.height;
+    for (const synth::BoardPointTruth& t : synth::TrueBoardPoints(cam, board, pose)) {
+      v.ids.push_back(t.id);
+      v.px.push_back(t.px);
+    }
+    views.push_back(v);
+  }
+  // A sliver: only the points of the fullest view's first row of board points.
+  BoardView sliver = *std::max_element(views.begin(), views.end(),
+                                       [](const BoardView& a, const BoardView& b) { return a.ids.size() < b.ids.size(); });
+  sliver.name = "sliver";
+  const double row_y = spec.Point(sliver.ids[0]).y();
+  BoardView line = sliver;
+  line.ids.clear();
+  line.px.clear();
+  for (size_t i = 0; i < sliver.ids.size(); ++i)
+    if (std::abs(spec.Point(sliver.ids[i]).y() - row_y) < 1e-9) line.ids.push_back(sliver.ids[i]), line.px.push_back(sliver.px[i]);
+  ASSERT_GE(static_cast<int>(line.ids.size()), IntrinsicsOptions().min_points_per_view);
+  views.push_back(line);
+  BoardView empty;
+  empty.name = "empty";
+  empty.width = cam.intrinsics.width;
+  empty.height = cam.intrinsics.height;
+  views.push_back(empty);
+
+  IntrinsicsOptions opt;
+  opt.model = LensModel::kFisheyeKB;
+  const IntrinsicsSummary s = CalibrateIntrinsics(views, spec, cam.intrinsics.width, cam.intrinsics.height, opt);
+  const Intrinsics& K = s.intrinsics;
+  const Intrinsics& T = cam.intrinsics;
+  EXPECT_NEAR(K.fx, T.fx, kExactKbParamPx);
+  EXPECT_NEAR(K.fy, T.fy, kExactKbParamPx);
+  EXPECT_NEAR(K.cx, T.cx, kExactKbParamPx);
+  EXPECT_NEAR(K.cy, T.cy, kExactKbParamPx);
+  EXPECT_LT(s.rms_px, kExactKbRmsPx);
+  EXPECT_EQ(s.views_used, vo.views);
+  const ViewQuality& q_line = s.views[views.size() - 2];
+  const ViewQuality& q_empty = s.views[views.size() - 1];
+  EXPECT_FALSE(q_line.used);
+  EXPECT_NE(q_line.reason.find("line"), std::string::npos) << q_line.reason;
+  EXPECT_FALSE(q_empty.used);
+  EXPECT_NE(q_empty.reason.find("not found"), std::string::npos) << q_empty.reason;
+  for (double sd : s.std_fxfycxcy) EXPECT_TRUE(std::isfinite(sd));
 }
 
 // One view misdetected as a detector can misdetect a board: its upper rows' points on
