@@ -97,11 +97,13 @@ const std::vector<RomStep>& RomSteps() {
       {"RightFoot", Channel::kXrot, -0.3}, {"LeftArm", Channel::kXrot, -1.2},
       {"LeftArm", Channel::kZrot, -0.9},   {"LeftArm", Channel::kYrot, 0.9},
       {"LeftForeArm", Channel::kZrot, -1.8}, {"LeftForeArm", Channel::kYrot, 1.0},
-      {"LeftHand", Channel::kZrot, 0.8},   {"LeftHand", Channel::kXrot, 0.6},
+      {"LeftHand", Channel::kZrot, 0.8},   {"LeftHand", Channel::kZrot, -0.8},
+      {"LeftHand", Channel::kXrot, 0.6},   {"LeftHand", Channel::kXrot, -0.6},
       {"RightArm", Channel::kXrot, 1.2},   {"RightArm", Channel::kZrot, 0.9},
       {"RightArm", Channel::kYrot, -0.9},  {"RightForeArm", Channel::kZrot, 1.8},
       {"RightForeArm", Channel::kYrot, -1.0}, {"RightHand", Channel::kZrot, -0.8},
-      {"RightHand", Channel::kXrot, -0.6},
+      {"RightHand", Channel::kZrot, 0.8},  {"RightHand", Channel::kXrot, -0.6},
+      {"RightHand", Channel::kXrot, 0.6},
   };
   return steps;
 }

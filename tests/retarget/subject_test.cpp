@@ -22,7 +22,6 @@ constexpr double kBoneLengthTolM = 0.002;   // issue goal: within 2 mm of truth
 constexpr double kAngleGoalDeg = 1.0;       // issue goal: under 1 deg RMS
 constexpr double kResidualRatio = 1.10;     // issue goal: residual within 10 % of the noise
 constexpr double kResidualVsTrueModel = 1.2;  // measured 1.14: what calibration leaves
-constexpr double kWristFromOneMarkerTolM = 0.006;  // measured 5.5 mm (see below)
 constexpr double kCentreTolM = 0.002;       // functional centre from exact markers
 constexpr double kPlaneNormalTolM = 1e-9;   // plane-normal construction, exact data
 constexpr double kNearJointM = 0.08;        // a marker this close to a joint is "over" it
@@ -96,7 +95,6 @@ TEST(Subject, RecoversBoneLengthsAndJointAnglesFromTheRangeOfMotion) {
     std::printf("  %s-%s err %.2f mm\n", truth.joints[a].name.c_str(), truth.joints[b].name.c_str(), 1000 * e);
     worst = std::max(worst, e);
   }
-  double worst_hand = 0;
   for (size_t j = 1; j < truth.joints.size(); ++j) {
     // No marker sees an end site; root children are measured between themselves above.
     if (truth.joints[j].end_site || truth.joints[j].parent == 0) continue;
@@ -104,13 +102,11 @@ TEST(Subject, RecoversBoneLengthsAndJointAnglesFromTheRangeOfMotion) {
     const Eigen::Vector3d d = 1000 * (got.skeleton.joints[j].offset - truth.joints[j].offset);
     std::printf("  %-14s truth %.4f got %.4f  err %.2f mm  (%.1f %.1f %.1f)\n", truth.joints[j].name.c_str(),
                 truth.joints[j].offset.norm(), got.skeleton.joints[j].offset.norm(), 1000 * e, d.x(), d.y(), d.z());
-    // The wrist centre rests on one finger marker's arcs: reported, held to its own
-    // figure below (docs/solving.md lists it as short of the 2 mm goal).
-    if (truth.joints[j].name.find("Hand") != std::string::npos) worst_hand = std::max(worst_hand, e);
-    else worst = std::max(worst, e);
+    // Every bone, the forearm to the wrist centre too (found from the finger marker's
+    // arcs while the range of motion turns each wrist both ways about both axes).
+    worst = std::max(worst, e);
   }
   EXPECT_LT(worst, kBoneLengthTolM);
-  EXPECT_LT(worst_hand, kWristFromOneMarkerTolM);
 
   // The walk of the same subject, solved with the calibrated and with the true model.
   synth::PerformanceOptions wo;
