@@ -854,19 +854,45 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
     std::vector<std::vector<const WandObservation*>> by_frame(det.num_frames());
     for (const WandObservation& o : p.obs)
       if (o.inlier && p.frame_used[o.frame]) by_frame[o.frame].push_back(&o);
+    // Per-axis sigma from the residuals: E|e|^2 = 2 sigma^2 (1 - p/r).
+    const double r = std::max(1, bs.residuals);
+    const double sigma = bs.rms_px / std::sqrt(2.0 * std::max(1e-3, 1.0 - double(bs.parameters) / r));
+    // Each end marker is triangulated from every camera with a detection at its image,
+    // not only from the cameras whose view of the whole wand was identified and kept: a
+    // view with another marker hidden or displaced still sees this one. The adjusted
+    // wand only says which detection is which marker (the nearest within 5 sigmas, and
+    // nearer to this marker's image than to any other's); the position is the
+    // detections' own.
+    const double gate = 5 * std::max(sigma, 0.01);
+    std::vector<Vec2> proj(static_cast<size_t>(n));
+    std::vector<char> proj_ok(static_cast<size_t>(n));
     for (int f = 0; f < det.num_frames(); ++f) {
       if (by_frame[f].size() < 2) continue;
       Vec3 ends[2];
+      std::vector<const Camera*> used[2];
       bool ok = true;
       for (int e = 0; e < 2 && ok; ++e) {
         const int i = e == 0 ? 0 : n - 1;
-        std::vector<const Camera*> cs;
         std::vector<Vec2> xs;
-        for (const WandObservation* o : by_frame[f]) {
-          cs.push_back(&p.cameras[o->camera]);
-          xs.push_back(o->Px(i));
+        for (int c = 0; c < static_cast<int>(p.cameras.size()) && c < det.num_cameras; ++c) {
+          const Camera& cam = p.cameras[c];  // every camera is posed by now
+          for (int k = 0; k < n; ++k) proj_ok[k] = cam.Project(WandMarker(p, f, k), &proj[k]);
+          if (!proj_ok[i]) continue;
+          const Centroid* best = nullptr;
+          double best_d = gate;
+          for (const Centroid& d : det.frames[f][c]) {
+            const double dist = (Vec2(d.x, d.y) - proj[i]).norm();
+            if (dist < best_d) best_d = dist, best = &d;
+          }
+          if (!best) continue;
+          bool nearest_is_i = true;
+          for (int k = 0; k < n && nearest_is_i; ++k)
+            if (k != i && proj_ok[k] && (Vec2(best->x, best->y) - proj[k]).norm() <= best_d) nearest_is_i = false;
+          if (!nearest_is_i) continue;
+          used[e].push_back(&cam);
+          xs.push_back(Vec2(best->x, best->y));
         }
-        ok = TriangulatePixels(cs, xs, &ends[e]);
+        ok = used[e].size() >= 2 && TriangulatePixels(used[e], xs, &ends[e]);
       }
       if (!ok) continue;
       FreeLengthWand joint;
@@ -880,12 +906,11 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
       double var = 0;
       for (int e = 0; e < 2; ++e) {
         Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
-        for (const WandObservation* o : by_frame[f]) {
-          const Camera& cam = p.cameras[o->camera];
+        for (const Camera* cam : used[e]) {
           Eigen::Vector2d px;
           Eigen::Matrix<double, 2, 3> J;
-          if (!cam.intrinsics.ProjectCam(cam.pose.CamFromWorld(ends[e]), &px, &J)) continue;
-          const Eigen::Matrix<double, 2, 3> Jw = J * cam.pose.R();
+          if (!cam->intrinsics.ProjectCam(cam->pose.CamFromWorld(ends[e]), &px, &J)) continue;
+          const Eigen::Matrix<double, 2, 3> Jw = J * cam->pose.R();
           info += Jw.transpose() * Jw;
         }
         var += dir.dot(info.ldlt().solve(dir));
@@ -909,9 +934,6 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
       mean_sd(joint_lengths, &mean, &sd);
       s.wand_length_joint_mean_mm = 1000 * mean;
       s.wand_length_joint_std_mm = 1000 * sd;
-      // Per-axis sigma from the residuals: E|e|^2 = 2 sigma^2 (1 - p/r).
-      const double r = std::max(1, bs.residuals);
-      const double sigma = bs.rms_px / std::sqrt(2.0 * std::max(1e-3, 1.0 - double(bs.parameters) / r));
       double ev = 0;
       for (double v : expected_var) ev += v;
       s.wand_length_noise_std_mm = 1000 * sigma * std::sqrt(ev / expected_var.size());

@@ -65,7 +65,9 @@ TEST(Intrinsics, StricterThresholdDropsTheWorstView) {
   const IntrinsicsSummary s = CalibrateIntrinsics(LeftViews(data, spec), spec, 640, 480, opt);
   EXPECT_EQ(s.views_used, 12);
   for (const auto& v : s.views) {
-    if (!v.used) EXPECT_NE(v.name.find("left02"), std::string::npos);
+    if (!v.used) {
+      EXPECT_NE(v.name.find("left02"), std::string::npos);
+    }
   }
   EXPECT_LT(s.rms_px, 0.3);
 }
