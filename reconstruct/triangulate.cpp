@@ -39,12 +39,20 @@ bool MarkSharedRays(int n, int nc, double lim, double same_m, XFn X, RaysFn rays
   }
   shared->assign(total, 0);
   if (!(lim > 0) || n < 2) return false;
-  const Eigen::Vector2d none(NAN, NAN);
-  proj->assign(static_cast<size_t>(n) * nc, none);
-  for (int j = 0; j < n; ++j)
-    for (int c = 0; c < nc; ++c)
-      if (!((*has)[j] >> c & 1u) && !project(c, X(j), &(*proj)[static_cast<size_t>(j) * nc + c]))
-        (*proj)[static_cast<size_t>(j) * nc + c] = none;
+  // Each point projected into the cameras it has no ray in; per camera, the points that
+  // project into it (a ray need only be tested against those: about one in four).
+  thread_local std::vector<int> lacking, lacking_start;
+  proj->resize(static_cast<size_t>(n) * nc);
+  lacking.clear();
+  lacking_start.assign(static_cast<size_t>(nc) + 1, 0);
+  for (int c = 0; c < nc; ++c) {
+    lacking_start[c] = static_cast<int>(lacking.size());
+    for (int j = 0; j < n; ++j)
+      if (!((*has)[j] >> c & 1u) && project(c, X(j), &(*proj)[static_cast<size_t>(j) * nc + c]) &&
+          (*proj)[static_cast<size_t>(j) * nc + c].allFinite())
+        lacking.push_back(j);
+  }
+  lacking_start[nc] = static_cast<int>(lacking.size());
   bool any = false;
   for (int i = 0, r = 0; i < n; ++i)
     for (int k = 0; k < rays(i); ++k, ++r) {
@@ -53,14 +61,14 @@ bool MarkSharedRays(int n, int nc, double lim, double same_m, XFn X, RaysFn rays
       const Eigen::Vector2d q = px(i, k);
       const double a = area(i, k);
       const double r2 = std::max(lim * lim, a > 0 ? a / M_PI : 0.0);
-      for (int j = 0; j < n && !(*shared)[r]; ++j) {
-        if (j == i) continue;
+      for (int t = lacking_start[c]; t < lacking_start[c + 1] && !(*shared)[r]; ++t) {
+        const int j = lacking[t];  // never i: i has a ray in c
+        if (((*proj)[static_cast<size_t>(j) * nc + c] - q).squaredNorm() >= r2) continue;
         const bool better = rays(j) != rays(i) ? rays(j) > rays(i)
                             : residual(j) != residual(i) ? residual(j) < residual(i)
                                                          : j < i;
         if (!better && (X(j) - X(i)).squaredNorm() < same_m * same_m) continue;
-        const Eigen::Vector2d& p = (*proj)[static_cast<size_t>(j) * nc + c];
-        if (p.allFinite() && (p - q).squaredNorm() < r2) (*shared)[r] = 1;
+        (*shared)[r] = 1;
       }
       any |= (*shared)[r] != 0;
     }

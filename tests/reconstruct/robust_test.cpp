@@ -207,7 +207,9 @@ TEST(RobustInput, MissingCamerasAndEmptyFramesGiveWhatCanBeComputed) {
   EXPECT_EQ(s.points, 19);
   for (int f = 0; f < m.num_frames; ++f)
     for (int k = 0; k < m.num_markers(); ++k)
-      if (m.valid(f, k)) EXPECT_TRUE(m.at(f, k).allFinite());
+      if (m.valid(f, k)) {
+        EXPECT_TRUE(m.at(f, k).allFinite());
+      }
 }
 
 TEST(RobustInput, WhiteAndOddFramesGiveNoDetections) {

@@ -294,7 +294,9 @@ TEST(Track, FollowsCrossingPointsAndSurvivesGaps) {
     // Monotone in x: no swap at the crossing.
     const double dir = t.pos.back().x() - t.pos.front().x();
     for (int f = 1; f < 60; ++f)
-      if (t.has(f) && t.has(f - 1)) EXPECT_GT((t.pos[f].x() - t.pos[f - 1].x()) * dir, 0);
+      if (t.has(f) && t.has(f - 1)) {
+        EXPECT_GT((t.pos[f].x() - t.pos[f - 1].x()) * dir, 0);
+      }
   }
 }
 
