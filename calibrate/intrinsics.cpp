@@ -91,21 +91,16 @@ std::vector<Eigen::Vector2d> ViewErrors(const BoardView& v, const TargetSpec& t,
   return e;
 }
 
-// Pose of the board in a view with known intrinsics (for views that were dropped).
+// Pose of the board in a view with known intrinsics (for views that were dropped); the
+// camera's own pose (board behind it, every error large) when it cannot be solved.
 CameraPose SolveBoardPose(const BoardView& v, const TargetSpec& t, const Intrinsics& K) {
-  std::vector<cv::Point3d> obj;
-  std::vector<cv::Point2d> img;
+  std::vector<Eigen::Vector2d> obj, img;
   for (size_t i = 0; i < v.ids.size(); ++i) {
-    const Eigen::Vector3d p = t.Point(v.ids[i]);
-    const Eigen::Vector2d xn = K.Undistort(v.px[i]);
-    obj.emplace_back(p.x(), p.y(), 0);
-    img.emplace_back(xn.x(), xn.y());
+    obj.push_back(t.Point(v.ids[i]).head<2>());
+    img.push_back(K.Undistort(v.px[i]));
   }
-  cv::Mat rv, tv;
-  cv::solvePnP(obj, img, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rv, tv);
   CameraPose pose;
-  pose.rvec = Eigen::Vector3d(rv.at<double>(0), rv.at<double>(1), rv.at<double>(2));
-  pose.tvec = Eigen::Vector3d(tv.at<double>(0), tv.at<double>(1), tv.at<double>(2));
+  if (!PlanarBoardPose(obj, img, &pose)) pose = CameraPose();
   return pose;
 }
 
@@ -258,38 +253,20 @@ int RejectOutlierPoints(const std::vector<const BoardView*>& used, const std::ve
 // plane's image is not defined at 90 degrees).
 constexpr double kMaxSearchThetaRad = 1.4;
 
-// Pose of the board from its points' normalised undistorted coordinates: IPPE (planar
-// targets), polished by Levenberg-Marquardt; false when it cannot be solved.
-bool PlanarPose(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img, CameraPose* pose) {
-  if (obj.size() < 4) return false;
-  cv::Mat rv, tv;
-  try {
-    if (!cv::solvePnP(obj, img, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rv, tv, false, cv::SOLVEPNP_IPPE))
-      return false;
-    cv::solvePnPRefineLM(obj, img, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rv, tv);
-  } catch (const cv::Exception&) {
-    return false;
-  }
-  pose->rvec = Eigen::Vector3d(rv.at<double>(0), rv.at<double>(1), rv.at<double>(2));
-  pose->tvec = Eigen::Vector3d(tv.at<double>(0), tv.at<double>(1), tv.at<double>(2));
-  return pose->rvec.allFinite() && pose->tvec.allFinite() && pose->tvec.z() > 0;
-}
-
 // Board pose in a view through an equidistant lens of focal length f centred at c, and
 // the view's RMS (px) with it; +inf when the board cannot be posed.
 double EquidistantViewRms(const BoardView& v, const TargetSpec& t, const Intrinsics& K, CameraPose* pose) {
-  std::vector<cv::Point3d> obj;
-  std::vector<cv::Point2d> img;
+  std::vector<Eigen::Vector2d> obj, img;
   for (size_t i = 0; i < v.ids.size(); ++i) {
     const Eigen::Vector2d d((v.px[i].x() - K.cx) / K.fx, (v.px[i].y() - K.cy) / K.fy);
     const double th = d.norm();  // equidistant: the angle off axis is r / f
     if (th >= kMaxSearchThetaRad) continue;
     const Eigen::Vector2d xn = th < 1e-12 ? d : Eigen::Vector2d(d * (std::tan(th) / th));
     const Eigen::Vector3d p = t.Point(v.ids[i]);
-    obj.emplace_back(p.x(), p.y(), 0);
-    img.emplace_back(xn.x(), xn.y());
+    obj.emplace_back(p.x(), p.y());
+    img.push_back(xn);
   }
-  if (2 * obj.size() < v.ids.size() || !PlanarPose(obj, img, pose)) return std::numeric_limits<double>::infinity();
+  if (2 * obj.size() < v.ids.size() || !PlanarBoardPose(obj, img, pose)) return std::numeric_limits<double>::infinity();
   double sq = 0;
   for (const auto& e : ViewErrors(v, t, K, *pose)) sq += e.squaredNorm();
   return std::sqrt(sq / static_cast<double>(v.ids.size()));

@@ -59,25 +59,12 @@ Eigen::Vector2d PixelError(const Intrinsics& K, const Pose& cam_from_board, cons
 // The board's pose in one camera's view: PnP (IPPE, for planar targets) on the
 // undistorted points; false when it cannot be solved.
 bool BoardPose(const BoardView& v, const TargetSpec& t, const Intrinsics& K, Pose* pose) {
-  std::vector<cv::Point3d> obj;
-  std::vector<cv::Point2d> img;
+  std::vector<Eigen::Vector2d> obj, img;
   for (size_t i = 0; i < v.ids.size(); ++i) {
-    const Eigen::Vector3d p = t.Point(v.ids[i]);
-    const Eigen::Vector2d xn = K.Undistort(v.px[i]);
-    obj.emplace_back(p.x(), p.y(), 0);
-    img.emplace_back(xn.x(), xn.y());
+    obj.push_back(t.Point(v.ids[i]).head<2>());
+    img.push_back(K.Undistort(v.px[i]));
   }
-  cv::Mat rv, tv;
-  try {
-    if (!cv::solvePnP(obj, img, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rv, tv, false, cv::SOLVEPNP_IPPE))
-      return false;
-    cv::solvePnPRefineLM(obj, img, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rv, tv);
-  } catch (const cv::Exception&) {
-    return false;
-  }
-  pose->rvec = Eigen::Vector3d(rv.at<double>(0), rv.at<double>(1), rv.at<double>(2));
-  pose->tvec = Eigen::Vector3d(tv.at<double>(0), tv.at<double>(1), tv.at<double>(2));
-  return pose->rvec.allFinite() && pose->tvec.allFinite() && pose->tvec.z() > 0;
+  return PlanarBoardPose(obj, img, pose);
 }
 
 struct BoardReprojection {

@@ -214,8 +214,8 @@ TargetSpec TargetSpec::Parse(const std::string& text) {
     if (t.marker >= t.square) throw UsageError("target '" + text + "': the marker must be smaller than the square");
     t.dictionary = p.size() > 4 ? p[4] : "4x4_50";
     ArucoDictionary(t.dictionary, text);
-    if (t.rows % 2 == 0)
-      ;  // see docs/calibration.md: OpenCV 4.6 changed the layout of even-row boards
+    // Boards with an even number of rows are laid out as OpenCV 4.6 lays them out, which
+    // differs from older OpenCV's (docs/calibration.md); their corners are checked.
   } else if (t.type == TargetType::kAprilGrid) {
     t.spacing = ParsePositive(p[3], "the spacing ratio", text);
     t.dictionary = p.size() > 4 ? p[4] : "tag36h11";
@@ -271,6 +271,28 @@ bool DetectTarget(const Image& image, const TargetSpec& spec, BoardView* view) {
     view->px.clear();
   }
   return ok;
+}
+
+bool PlanarBoardPose(const std::vector<Eigen::Vector2d>& board_xy, const std::vector<Eigen::Vector2d>& xn,
+                     CameraPose* pose) {
+  if (board_xy.size() < 4 || board_xy.size() != xn.size()) return false;
+  std::vector<cv::Point3d> obj;
+  std::vector<cv::Point2d> img;
+  for (size_t i = 0; i < xn.size(); ++i) {
+    obj.emplace_back(board_xy[i].x(), board_xy[i].y(), 0);
+    img.emplace_back(xn[i].x(), xn[i].y());
+  }
+  cv::Mat rv, tv;
+  try {
+    if (!cv::solvePnP(obj, img, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rv, tv, false, cv::SOLVEPNP_IPPE))
+      return false;
+    cv::solvePnPRefineLM(obj, img, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rv, tv);
+  } catch (const cv::Exception&) {
+    return false;
+  }
+  pose->rvec = Eigen::Vector3d(rv.at<double>(0), rv.at<double>(1), rv.at<double>(2));
+  pose->tvec = Eigen::Vector3d(tv.at<double>(0), tv.at<double>(1), tv.at<double>(2));
+  return pose->rvec.allFinite() && pose->tvec.allFinite() && pose->tvec.z() > 0;
 }
 
 }  // namespace mocap::calib

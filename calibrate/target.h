@@ -51,4 +51,10 @@ int ArucoDictionaryId(const std::string& name);
 // are returned for ChArUco and AprilGrid (a chessboard must be seen whole).
 bool DetectTarget(const Image& image, const TargetSpec& spec, BoardView* view);
 
+// Pose (cam_from_board) of a planar target from its points: board coordinates (z = 0)
+// and normalised undistorted image coordinates, four or more. IPPE, polished by
+// Levenberg-Marquardt; false when it cannot be solved or puts the board behind the camera.
+bool PlanarBoardPose(const std::vector<Eigen::Vector2d>& board_xy, const std::vector<Eigen::Vector2d>& xn,
+                     CameraPose* pose);
+
 }  // namespace mocap::calib
