@@ -129,7 +129,8 @@ Runner SetupIntrinsics(CLI::App* app) {
     r.Add("intrinsics", "coverage", 100 * s.coverage, "%");
     nlohmann::json jv = nlohmann::json::array();
     for (const auto& v : s.views) {
-      jv.push_back({{"image", v.name}, {"points", v.points}, {"rms_px", v.rms_px}, {"used", v.used}, {"reason", v.reason}});
+      jv.push_back({{"image", v.name}, {"points", v.points}, {"points_rejected", v.points_rejected},
+                    {"rms_px", v.rms_px}, {"used", v.used}, {"reason", v.reason}});
       if (!v.used) std::fprintf(stderr, "dropped %s: %s\n", v.name.c_str(), v.reason.c_str());
     }
     r.extra()["views"] = jv;

@@ -250,6 +250,8 @@ Runner SetupSolve(CLI::App* app) {
       rep.Add("calibrate", "frames used", ss.frames_used, "count");
       rep.Add("calibrate", "fit residual RMS", 1000 * ss.rms_residual_m, "mm");
       rep.Add("calibrate", "functional joint centres", static_cast<double>(ss.functional.size()), "count");
+      rep.Add("calibrate", "joints at their anatomical place", static_cast<double>(ss.anatomical.size()), "count");
+      rep.extra()["anatomical_joints"] = ss.anatomical;
       rep.Add("calibrate", "time", ss.seconds, "s");
       nlohmann::json bones = nlohmann::json::object();
       for (const auto& [name, len] : BoneLengths(sk)) bones[name] = len;
