@@ -102,8 +102,11 @@ class FakeGigE : public ::testing::Test {
     // A free-running fake camera's timer runs a little slow (38 frames in 40 periods
     // seen on an idle host), so it may make up to `slip` frames fewer than the periods;
     // the index it skips is missing, and every frame it made must be there, in order.
+    // Two frames in a row then arrive as many periods apart as their indices are, each
+    // within the tolerance.
     ASSERT_LE(int(v.size()), frames);
     ASSERT_GE(int(v.size()), frames - slip);
+    int skipped = 0;
     for (size_t k = 0; k < v.size(); ++k) {
       if (slip == 0) {
         EXPECT_EQ(v[k].meta.frame, int(k));
@@ -113,9 +116,12 @@ class FakeGigE : public ::testing::Test {
       EXPECT_GT(b.frame, a.frame) << "entry " << k;
       EXPECT_EQ(b.frame_id, a.frame_id + 1) << "entry " << k;
       EXPECT_GT(b.device_time_ns, a.device_time_ns) << "entry " << k;
+      const int periods = int(b.frame - a.frame);
+      skipped += periods - 1;
       const double dt = double(b.host_time_ns - a.host_time_ns) * 1e-9;
-      EXPECT_NEAR(dt, kPeriodS, 2 * kToleranceS) << "entry " << k;
+      EXPECT_NEAR(dt, periods * kPeriodS, 2 * kToleranceS) << "entry " << k << ", " << periods << " periods";
     }
+    EXPECT_LE(skipped, slip);
   }
 
   std::unique_ptr<FakeCameraNet> net_;
