@@ -36,8 +36,22 @@ constexpr int kMaxTimerSlipFrames = 8;
 constexpr double kMaxHostLatencyS = kToleranceS;
 
 // True if the host kept up; otherwise says why the real-time checks are left out.
+// Built with AddressSanitizer: the recorder runs several times slower and its threads
+// take the CPU from the fake cameras' processes, which then deliver frames late with no
+// stall the probe (a thread of this process) sees. Timing is a property of the Release
+// build; under the sanitizers only what holds under any load is checked.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+
 bool HostKeptUp(mocap::testing::HostLatencyProbe& probe) {
   const double late = probe.Stop();
+  if (kSanitized) {
+    std::printf("built with the sanitizers: the real-time checks are left out of this run\n");
+    return false;
+  }
   if (late <= kMaxHostLatencyS) return true;
   std::printf("host woke a thread %.1f ms late (limit %.1f ms): too loaded for the real-time "
               "checks, which are left out of this run\n",
