@@ -502,6 +502,11 @@ class StructureLabeller {
   bool Score(int j, int nb, Candidate* c) const;
   std::vector<Candidate> Ranked(int j, int nb);
   bool Conflicts(const Candidate& best, const Candidate& rival) const;
+  static bool Disagree(const Candidate& a, const Candidate& b);
+  static int Present(const Candidate& c) {
+    return static_cast<int>(std::count_if(c.pick.begin(), c.pick.end(), [](int p) { return p >= 0; }));
+  }
+  Candidate Fullest(const std::vector<Candidate>& ok, Candidate best) const;
   void Apply(int j, int nb, const Candidate& c);
   bool MatchSegment(int j, int nb, double* cost);
   void Reset();
@@ -739,9 +744,19 @@ std::vector<StructureLabeller::Candidate> StructureLabeller::Ranked(int j, int n
   return ok;
 }
 
-// Whether r gives a label of `best` another candidate, or one of best's candidates
-// another label.
+// Whether r is a rival of `best`: it gives a label of best another candidate, or one of
+// best's candidates another label, and it explains as many trajectories. A match that
+// leaves out one of best's markers to give another label its candidate is no rival:
+// best's extra trajectory is rigid with the rest at its label's distances, which the
+// lesser match leaves unexplained (without this, any match costing more than nothing
+// would lose to the one that drops a marker, whose absence costs about the margin).
 bool StructureLabeller::Conflicts(const Candidate& best, const Candidate& r) const {
+  return Present(r) >= Present(best) && Disagree(best, r);
+}
+
+// Whether two matches of one segment give a label different trajectories, or a
+// trajectory different labels.
+bool StructureLabeller::Disagree(const Candidate& best, const Candidate& r) {
   const size_t n = best.pick.size();
   for (size_t a = 0; a < n; ++a) {
     if (best.pick[a] < 0) continue;
@@ -750,6 +765,34 @@ bool StructureLabeller::Conflicts(const Candidate& best, const Candidate& r) con
         return true;
   }
   return false;
+}
+
+// `best` extended by labels it leaves absent: a match that keeps every trajectory of
+// best and gives an absent label one, passing every gate, is taken unless another such
+// extension disagrees with it within the margin. A trajectory rigid with the segment at
+// its label's distances and on its joint is that marker; absence is for markers not
+// seen. (The cheapest match may leave one out: an absent marker costs a fixed amount,
+// a present one its misfit, which a subject's skin motion can make larger; and a
+// segment posed without it, from two markers and a joint nearly on one line, leaves
+// its place too loose for the leftover step.)
+StructureLabeller::Candidate StructureLabeller::Fullest(const std::vector<Candidate>& ok, Candidate best) const {
+  const auto extends = [&](const Candidate& c) {
+    bool more = false;
+    for (size_t i = 0; i < best.pick.size(); ++i) {
+      if (best.pick[i] >= 0 && c.pick[i] != best.pick[i]) return false;
+      more |= best.pick[i] < 0 && c.pick[i] >= 0;
+    }
+    return more;
+  };
+  for (;;) {
+    const Candidate* ext = nullptr;
+    for (const Candidate& c : ok)
+      if (extends(c) && (!ext || c.cost < ext->cost)) ext = &c;
+    if (!ext) return best;
+    for (const Candidate& c : ok)
+      if (&c != ext && extends(c) && Disagree(*ext, c) && c.cost < ext->cost + o_.ambiguity_margin) return best;
+    best = *ext;
+  }
 }
 
 void StructureLabeller::Apply(int j, int nb, const Candidate& c) {
@@ -775,8 +818,9 @@ bool StructureLabeller::MatchSegment(int j, int nb, double* cost) {
     if (ok[r].cost < ok[0].cost + o_.ambiguity_margin) return false;
     break;
   }
-  Apply(j, nb, ok[0]);
-  *cost += ok[0].cost;
+  const Candidate chosen = Fullest(ok, ok[0]);
+  Apply(j, nb, chosen);
+  *cost += chosen.cost;
   return true;
 }
 
@@ -880,7 +924,7 @@ std::vector<int> StructureLabeller::Run(LabelSummary* s) {
       }
     if (!clear) continue;
     anchor = j;
-    chosen = ranked[0];
+    chosen = Fullest(ranked, ranked[0]);
     break;
   }
   Reset();

@@ -71,7 +71,7 @@ mocap_test_suite(data-synth DEPS mocap_synth)
 mocap_test_suite(capture DEPS mocap_capture mocap_synth mocap_pipeline SERIAL FakeGigE.*)  # pipeline: the live tests
 mocap_test_suite(calibrate DEPS mocap_calibrate mocap_synth LONG WandCalibration.DISABLED_Studio8Full
   HEAVY BoardIntrinsics.*:BoardDetect.Charuco:BoardDetect.AprilGrid:BoardDetect.FisheyeCharucoAndAprilGrid:RigBoards.Rendered*)
-mocap_test_suite(reconstruct DEPS mocap_reconstruct mocap_synth LONG RealMotionLong.* HEAVY RealMotion.*)
+mocap_test_suite(reconstruct DEPS mocap_reconstruct mocap_synth mocap_retarget LONG RealMotionLong.* HEAVY RealMotion.*)
 mocap_test_suite(retarget DEPS mocap_retarget mocap_synth LONG CmuTake.DISABLED_Trial01Full
   HEAVY Subject.RecoversBoneLengthsAndJointAnglesFromTheRangeOfMotion:CmuTake.Trial01ExcerptLabelsAndSolvesLegsAndWrists)
 mocap_test_suite(e2e DEPS mocap_pipeline)

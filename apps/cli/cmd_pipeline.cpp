@@ -117,7 +117,7 @@ void LoadBody(const std::string& markerset, const std::string& skeleton, MarkerS
 }
 
 struct ReconArgs {
-  std::string session, rig, out, markerset, report, report_html;
+  std::string session, rig, out, markerset, skeleton, report, report_html;
   ReconstructOptions o;
   DetectOptions d;
 };
@@ -128,6 +128,9 @@ Runner SetupReconstruct(CLI::App* app) {
   app->add_option("--rig", a->rig, "calibration (rig.json); default: the session's")->capture_default_str();
   app->add_option("--out", a->out, "marker trajectories to write (.c3d, .trc or .csv)")->required();
   app->add_option("--markerset", a->markerset, "cmu-41 (built in) or a marker set file (.json)");
+  app->add_option("--skeleton", a->skeleton,
+                  "the skeleton the marker set's segments belong to (.bvh; default: the built-in one); "
+                  "with --markerset, a subject calibrated by `mocap solve --calibrate`");
   app->add_option("--max-ray-distance", a->o.correspond.max_ray_distance, "metres")->capture_default_str();
   app->add_option("--max-reprojection", a->o.correspond.max_reprojection, "pixels")->capture_default_str();
   app->add_option("--min-rays", a->o.correspond.min_rays, "fewest cameras per point")->capture_default_str();
@@ -172,7 +175,7 @@ Runner SetupReconstruct(CLI::App* app) {
     }
     MarkerSet ms;
     Skeleton sk;
-    LoadBody(a->markerset, "", &ms, &sk);
+    LoadBody(a->markerset, a->skeleton, &ms, &sk);
     ReconstructSummary s;
     Progress p("reconstructing", info.frame_count);
     const MarkerTrajectories m = Reconstruct(rig, det, info.fps, ms, sk, a->o, &s, [&](long d, long) { p.Update(d); });

@@ -3,6 +3,8 @@
 // occlusions), with and without markers the set does not know.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -183,6 +185,8 @@ TEST(LabelFromStructure, LabelsReturnAfterOcclusions) {
     LabelSummary s;
     const MarkerTrajectories out = LabelTracks(&tracks, mt.num_frames, kFps, ms, skel, LabelOptions{}, &s);
     const LabelCount c = Count(tracks, truth);
+    std::printf("seed %u: %d tracks labelled correctly, %d wrongly, %d unlabelled; %.1f %% of the samples labelled\n",
+                seed, c.correct, c.wrong, c.unlabelled, 100.0 * c.correct_samples / std::max<long>(1, c.samples));
     EXPECT_EQ(c.wrong, 0);
     EXPECT_GT(s.relabelled_tracks, 0);
     EXPECT_GE(c.correct_samples, kMinLabelledShareAfterOcclusions * c.samples);

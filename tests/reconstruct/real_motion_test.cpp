@@ -14,6 +14,7 @@
 #include "formats/c3d.h"
 #include "reconstruct/label_eval.h"
 #include "reconstruct/reconstruct.h"
+#include "retarget/subject.h"
 #include "test_util.h"
 
 namespace mocap {
@@ -40,7 +41,8 @@ struct RealRun {
 // own (the CMU set for CMU labels, bare names otherwise); `correspond`: the matcher's
 // options (the defaults unless a figure is taken without one of its tests).
 RealRun RenderAndReconstruct(const std::string& path, double start_s, double seconds,
-                             const MarkerSet* markerset = nullptr, const CorrespondOptions& correspond = {}) {
+                             const MarkerSet* markerset = nullptr, const CorrespondOptions& correspond = {},
+                             const Skeleton* skeleton = nullptr) {
   RealRun r;
   synth::RecordedSessionOptions o;
   o.placement.start_seconds = start_s;
@@ -57,7 +59,8 @@ RealRun RenderAndReconstruct(const std::string& path, double start_s, double sec
   ro.fill.method = "none";
   ro.correspond = correspond;
   const MarkerSet& ms = markerset ? *markerset : r.truth.markerset;
-  r.out = Reconstruct(r.truth.rig, r.det, placed.fps, ms, BuiltinSkeleton(), ro, &r.summary);
+  const Skeleton builtin = BuiltinSkeleton();
+  r.out = Reconstruct(r.truth.rig, r.det, placed.fps, ms, skeleton ? *skeleton : builtin, ro, &r.summary);
   r.score = ScoreAgainstTruth(r.truth, &r.det, r.out);
   const TruthScore& s = r.score;
   std::printf(
@@ -103,6 +106,48 @@ TEST(RealMotion, Cmu85_02Excerpt) {
   ExpectNoWrongLabels(r.score);
 }
 
+// Labelling 85_02 with the subject's own marker set and skeleton, as a studio labels a
+// take: the subject calibrated once from a labelled trial (`mocap solve --calibrate`),
+// then every take of the subject reconstructed with it (`mocap reconstruct --markerset
+// --skeleton`). The trial here is the rest of the same recording (its labels, from 1.5 s
+// to the end; 85_02 has no T-pose, so none is assumed); the excerpt labelled is the
+// first 1.5 s, which the calibration never saw. The goals are those of the default
+// session: labels correct on 99.5 % of the reconstructed samples, no swap.
+constexpr double kMinLabelledCorrectPct = 99.5;  // of the reconstructed samples of true markers
+
+Subject SubjectFromRecording(const std::string& path, double start_s, double seconds) {
+  synth::PlacementOptions p;
+  p.start_seconds = start_s;
+  p.seconds = seconds;
+  const MarkerTrajectories trial = synth::PlaceInStudio(ReadC3d(path), p, path);
+  SubjectOptions so;
+  so.tpose_seconds = 0;  // 85_02 opens standing, arms down
+  SubjectSummary ss;
+  Subject subject = CalibrateSubject(BuiltinSkeleton(), BuiltinMarkerSet(), trial, so, &ss);
+  std::printf("subject from %s, %.2f s on (%d frames): %d frames used, residual %.2f mm, %zu functional "
+              "centres, %zu joints at their anatomical place, %.1f s\n",
+              path.c_str(), start_s, trial.num_frames, ss.frames_used, 1000 * ss.rms_residual_m,
+              ss.functional.size(), ss.anatomical.size(), ss.seconds);
+  return subject;
+}
+
+void ExpectLabelledBySubject(const RealRun& r) {
+  const TruthScore& s = r.score;
+  ExpectReconstructionFigures(s);
+  EXPECT_EQ(s.labelled_trajectories, 41);
+  EXPECT_GE(100.0 * s.labelled_correct / std::max<long>(1, s.measured_samples), kMinLabelledCorrectPct);
+  EXPECT_EQ(s.labelled_correct, s.labelled_samples);  // no label wrong
+  EXPECT_LE(s.swaps, kMaxSwaps);
+}
+
+TEST(RealMotion, Cmu85_02ExcerptLabelledWithTheSubject) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const std::string path = data + "/c3d/cmu-85_02.c3d";
+  const Subject subject = SubjectFromRecording(path, 1.5, 0.0);
+  const RealRun r = RenderAndReconstruct(path, 0.0, 1.5, &subject.markerset, {}, &subject.skeleton);
+  ExpectLabelledBySubject(r);
+}
+
 // Why the structure labelling finds no segment on 85_02: its same-segment markers are
 // rigid, but at distances far from the built-in template's (printed per pair). Measured
 // over the whole take: standard deviations up to 14.4 mm (LSHO-LELB), means 0.68x
@@ -110,23 +155,25 @@ TEST(RealMotion, Cmu85_02Excerpt) {
 constexpr double kCmuMaxSameSegmentSdMm = 15.0;
 constexpr double kCmuMaxTemplateRatio = 2.0;  // some pair is at least this far off
 
-TEST(RealMotion, Cmu85_02DistancesAgainstTheTemplate) {
-  MOCAP_REQUIRE_SHARED_DATA(data);
-  const std::string path = data + "/c3d/cmu-85_02.c3d";
-  const MarkerTrajectories t = synth::PlaceInStudio(ReadC3d(path), {}, path);
-  const MarkerSet ms = BuiltinMarkerSet();
-  const Skeleton sk = BuiltinSkeleton();
+struct DistanceFigures {
+  double max_sd_mm = 0, min_ratio = 1e9, max_ratio = 0, max_error_mm = 0;
+};
+
+// Every same-segment pair of `ms` over the whole take: the spread of its distance, and
+// its mean against the distance the marker set and skeleton give it.
+DistanceFigures SameSegmentDistances(const MarkerTrajectories& t, const MarkerSet& ms, const Skeleton& sk) {
   std::vector<double> zero(sk.num_channels(), 0.0);
   std::vector<Eigen::Isometry3d> T;
   sk.ForwardKinematics(zero.data(), &T);
-  double max_sd = 0, max_ratio = 0, min_ratio = 1e9;
+  DistanceFigures r;
   for (size_t a = 0; a < ms.markers.size(); ++a)
     for (size_t b = a + 1; b < ms.markers.size(); ++b) {
       const MarkerDef &A = ms.markers[a], &B = ms.markers[b];
       if (A.segment != B.segment) continue;
       const int ka = t.Find(A.name), kb = t.Find(B.name), j = sk.Find(A.segment);
-      ASSERT_GE(ka, 0);
-      ASSERT_GE(kb, 0);
+      EXPECT_GE(ka, 0);
+      EXPECT_GE(kb, 0);
+      if (ka < 0 || kb < 0 || j < 0) continue;
       double sum = 0, sum2 = 0;
       int n = 0;
       for (int f = 0; f < t.num_frames; ++f) {
@@ -136,18 +183,39 @@ TEST(RealMotion, Cmu85_02DistancesAgainstTheTemplate) {
         sum2 += d * d;
         ++n;
       }
-      ASSERT_GT(n, 0);
+      EXPECT_GT(n, 0);
+      if (n == 0) continue;
       const double mean = sum / n, sd = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
       const double tmpl = (T[j] * A.offset_in_segment - T[j] * B.offset_in_segment).norm();
-      std::printf("%-12s %s-%s: mean %.1f mm, sd %.1f mm, template %.1f mm (%.2fx)\n", A.segment.c_str(),
+      std::printf("%-12s %s-%s: mean %.1f mm, sd %.1f mm, marker set %.1f mm (%.2fx)\n", A.segment.c_str(),
                   A.name.c_str(), B.name.c_str(), 1000 * mean, 1000 * sd, 1000 * tmpl, mean / tmpl);
-      max_sd = std::max(max_sd, 1000 * sd);
-      max_ratio = std::max(max_ratio, mean / tmpl);
-      min_ratio = std::min(min_ratio, mean / tmpl);
+      r.max_sd_mm = std::max(r.max_sd_mm, 1000 * sd);
+      r.max_ratio = std::max(r.max_ratio, mean / tmpl);
+      r.min_ratio = std::min(r.min_ratio, mean / tmpl);
+      r.max_error_mm = std::max(r.max_error_mm, 1000 * std::abs(mean - tmpl));
     }
-  std::printf("same-segment pairs: sd up to %.1f mm, mean / template %.2f to %.2f\n", max_sd, min_ratio, max_ratio);
-  EXPECT_LT(max_sd, kCmuMaxSameSegmentSdMm);
-  EXPECT_GT(max_ratio, kCmuMaxTemplateRatio);
+  std::printf("same-segment pairs: sd up to %.1f mm, mean / marker set %.2f to %.2f, off by up to %.1f mm\n",
+              r.max_sd_mm, r.min_ratio, r.max_ratio, r.max_error_mm);
+  return r;
+}
+
+TEST(RealMotion, Cmu85_02DistancesAgainstTheTemplate) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const std::string path = data + "/c3d/cmu-85_02.c3d";
+  const MarkerTrajectories t = synth::PlaceInStudio(ReadC3d(path), {}, path);
+  const DistanceFigures d = SameSegmentDistances(t, BuiltinMarkerSet(), BuiltinSkeleton());
+  EXPECT_LT(d.max_sd_mm, kCmuMaxSameSegmentSdMm);
+  EXPECT_GT(d.max_ratio, kCmuMaxTemplateRatio);
+}
+
+// The same for the subject calibrated from 1.5 s on: --gtest_also_run_disabled_tests
+// --gtest_filter='RealMotion.DISABLED_Cmu85_02DistancesAgainstTheSubject'
+TEST(RealMotion, DISABLED_Cmu85_02DistancesAgainstTheSubject) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const std::string path = data + "/c3d/cmu-85_02.c3d";
+  const Subject subject = SubjectFromRecording(path, 1.5, 0.0);
+  const MarkerTrajectories t = synth::PlaceInStudio(ReadC3d(path), {}, path);
+  SameSegmentDistances(t, subject.markerset, subject.skeleton);
 }
 
 // Vicon.c3d's 51 markers sit as close as 19 mm, and their images touch in some views;
@@ -493,6 +561,20 @@ TEST(RealMotionLong, Cmu85_02Whole) {
   EXPECT_LE(r.score.longest_ghost_frames, kMaxGhostFrames);
   EXPECT_EQ(r.score.true_markers_followed, 41);
   ExpectNoWrongLabels(r.score);
+}
+
+// The whole take labelled with the subject calibrated from 1.5 s on (so the calibration
+// saw most of it), and the gap table on the reconstructed, labelled trajectories.
+TEST(RealMotionLong, Cmu85_02WholeLabelledWithTheSubject) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const std::string path = data + "/c3d/cmu-85_02.c3d";
+  const Subject subject = SubjectFromRecording(path, 1.5, 0.0);
+  const RealRun r = RenderAndReconstruct(path, 0.0, 0.0, &subject.markerset, {}, &subject.skeleton);
+  ExpectLabelledBySubject(r);
+  const MarkerTrajectories truth = synth::PlaceInStudio(ReadC3d(path), {}, path);
+  double a60 = 0, s60 = 0;
+  PrintGapTable(r.out, truth, "cmu-85_02 (reconstructed, labelled with the subject)", &a60, &s60);
+  EXPECT_LT(a60 * kAutoBeatsSplineAt60, s60);
 }
 
 TEST(RealMotionLong, ViconWhole) {
