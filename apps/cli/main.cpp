@@ -21,6 +21,7 @@ std::string GroupHelp(const std::string& g) {
   if (g == "synth") return "write synthetic sessions with ground truth";
   if (g == "graph") return "motion graphs: build once, walk many times";
   if (g == "session") return "recover and export recorded sessions";
+  if (g == "edit") return "motion editing: filter, resample, multiresolution filtering, warp, blend";
   return "";
 }
 }  // namespace

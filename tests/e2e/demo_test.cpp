@@ -134,6 +134,25 @@ TEST(Cli, UsageErrorsExitTwo) {
   EXPECT_EQ(Cli("demo --help").status, 0);
 }
 
+TEST(Cli, EveryCommandIsDescribed) {
+  const CliRun r = Cli("--help");
+  ASSERT_EQ(r.status, 0);
+  const size_t at = r.out.find("Subcommands:");
+  ASSERT_NE(at, std::string::npos);
+  std::istringstream lines(r.out.substr(at));
+  std::string line;
+  std::getline(lines, line);
+  int commands = 0;
+  while (std::getline(lines, line)) {
+    std::istringstream words(line);
+    std::string name, first_word;
+    if (!(words >> name)) continue;
+    ++commands;
+    EXPECT_TRUE(static_cast<bool>(words >> first_word)) << "no description for `mocap " << name << "`";
+  }
+  EXPECT_GE(commands, 10);
+}
+
 TEST(Cli, BadInputExitsOneAndNamesTheFile) {
   testing::TempDir dir("cli-bad");
   const CliRun r = Cli("reconstruct " + dir.str() + "/nothing --out " + dir.str() + "/m.trc");

@@ -3,10 +3,9 @@
 // occlusions), with and without markers the set does not know.
 #include <gtest/gtest.h>
 
-#include <cstdio>
-
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "core/body_model.h"
