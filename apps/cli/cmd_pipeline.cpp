@@ -114,6 +114,14 @@ void LoadBody(const std::string& markerset, const std::string& skeleton, MarkerS
     RequireFile(skeleton, "skeleton");
     *sk = ReadBvh(skeleton).skeleton;
   }
+  // A marker on a segment the skeleton lacks would be left out of the labelling and
+  // the solve without a word.
+  for (const MarkerDef& m : ms->markers)
+    if (!m.segment.empty() && sk->Find(m.segment) < 0)
+      throw Error((markerset.empty() ? std::string("the built-in marker set") : markerset) + ": marker '" + m.name +
+                  "' is on segment '" + m.segment + "', which " +
+                  (skeleton.empty() ? std::string("the built-in skeleton") : skeleton) +
+                  " does not have (give the skeleton the marker set belongs to with --skeleton)");
 }
 
 struct ReconArgs {

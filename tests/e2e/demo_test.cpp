@@ -7,12 +7,15 @@
 #include <fstream>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include <unistd.h>
 
 #include "apps/pipeline/demo.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
 #include "formats/image_io.h"
+#include "formats/markerset_json.h"
 #include "formats/rig_json.h"
 #include "formats/session.h"
 #include "test_util.h"
@@ -212,6 +215,50 @@ TEST(Cli, SynthDetectReconstructSolveEval) {
   ASSERT_EQ(e.status, 0) << e.err;
   EXPECT_NE(e.out.find("3D error RMS"), std::string::npos);
   EXPECT_TRUE(fs::exists(dir / "eval.json"));
+}
+
+// A figure of a report written with --report (NaN when absent).
+double ReportFigure(const std::string& path, const std::string& stage, const std::string& name) {
+  std::ifstream f(path);
+  const nlohmann::json j = nlohmann::json::parse(f, nullptr, false);
+  if (j.is_discarded() || !j.contains("figures")) return NAN;
+  for (const auto& e : j["figures"])
+    if (e.value("stage", "") == stage && e.value("name", "") == name && e.contains("value") && e["value"].is_number())
+      return e["value"].get<double>();
+  return NAN;
+}
+
+// The subject's own body, from `solve --calibrate`, labels a take through `reconstruct
+// --markerset --skeleton`; a marker set on segments the skeleton lacks is refused.
+TEST(Cli, ReconstructWithACalibratedSubject) {
+  testing::TempDir dir("cli-subject");
+  const std::string s = dir / "take";
+  ASSERT_EQ(Cli("synth walk --out " + s + " --seconds 0.6").status, 0);
+  ASSERT_EQ(Cli("reconstruct " + s + " --out " + dir / "m.c3d").status, 0);
+  const CliRun c = Cli("solve " + dir / "m.c3d" + " --calibrate " + dir / "m.c3d" + " --out " + dir / "m.bvh" +
+                       " --subject-markers " + dir / "subject.json" + " --subject-bvh " + dir / "subject.bvh");
+  ASSERT_EQ(c.status, 0) << c.err;
+  const CliRun r = Cli("reconstruct " + s + " --out " + dir / "s.c3d" + " --markerset " + dir / "subject.json" +
+                       " --skeleton " + dir / "subject.bvh");
+  ASSERT_EQ(r.status, 0) << r.err;
+  ASSERT_EQ(Cli("eval " + s + " --markers " + dir / "s.c3d" + " --report " + dir / "eval.json").status, 0);
+  EXPECT_GE(ReportFigure(dir / "eval.json", "label", "labelled samples correct"), kMinLabelledCorrectPct);
+  EXPECT_GE(ReportFigure(dir / "eval.json", "label", "samples seen by 2+ cameras labelled"), kMinLabelledCorrectPct);
+  EXPECT_EQ(ReportFigure(dir / "eval.json", "label", "swapped samples"), 0);
+  // The same marker set with one marker moved to a segment no skeleton here has.
+  MarkerSet ms = ReadMarkerSetJson(dir / "subject.json");
+  ms.markers[0].segment = "Tail";
+  WriteMarkerSetJson(dir / "tail.json", ms);
+  const CliRun bad = Cli("reconstruct " + s + " --out " + dir / "t.c3d" + " --markerset " + dir / "tail.json" +
+                         " --skeleton " + dir / "subject.bvh");
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.err.find("tail.json"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("'Tail'"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(dir / "t.c3d"));
+  const CliRun missing = Cli("reconstruct " + s + " --out " + dir / "t.c3d" + " --markerset " + dir / "subject.json" +
+                             " --skeleton " + dir / "no-such.bvh");
+  EXPECT_EQ(missing.status, 1);
+  EXPECT_NE(missing.err.find("no-such.bvh"), std::string::npos) << missing.err;
 }
 
 }  // namespace
