@@ -74,7 +74,7 @@ mocap_test_suite(calibrate DEPS mocap_calibrate mocap_synth LONG WandCalibration
 mocap_test_suite(reconstruct DEPS mocap_reconstruct mocap_synth mocap_retarget LONG RealMotionLong.* HEAVY RealMotion.*)
 mocap_test_suite(retarget DEPS mocap_retarget mocap_synth LONG CmuTake.DISABLED_Trial01Full
   HEAVY Subject.RecoversBoneLengthsAndJointAnglesFromTheRangeOfMotion:CmuTake.Trial01ExcerptLabelsAndSolvesLegsAndWrists)
-mocap_test_suite(e2e DEPS mocap_pipeline)
+mocap_test_suite(e2e DEPS mocap_pipeline HEAVY Cli.ReconstructWithACalibratedSubject)
 if(TARGET PkgConfig::HTTPLIB)
   mocap_test_suite(viewer DEPS mocap_pipeline PkgConfig::HTTPLIB)  # viewer server, HTML reports
 endif()
