@@ -481,6 +481,13 @@ class StructureLabeller {
   // (learned over the window), the segment posed frame by frame from its labelled
   // markers and the joint it shares with its parent. Returns the tracks labelled.
   int Reacquire(std::vector<Track>* tracks, int num_frames) const;
+  // Labels unlabelled tracks at their first sample: where the track starts while no live
+  // track holds a label, the label's place on its segment, the segment posed at that
+  // frame (below), within `gate` of the track's first point and clearly nearer than any
+  // other missing label's. Frames in order, so a label found early helps pose a segment
+  // later; run on tracks reversed in time, it labels them by their last sample. Returns
+  // the tracks labelled.
+  int Resume(std::vector<Track>* tracks, int num_frames) const;
 
  private:
   struct Candidate {
@@ -512,6 +519,21 @@ class StructureLabeller {
   void Reset();
   double Grow(const std::vector<int>& order);
   void LabelLeftovers();
+  // Each label's place on its segment, in the segment's template frame: measured over
+  // the window where possible, else the template's.
+  std::vector<Eigen::Vector3d> Places() const;
+  // The matched segments' poses at frame f from the labelled tracks seen there
+  // (of_label: the tracks holding each label): parents first, each from its markers and
+  // the joint it shares with its posed parent; then those left unposed (a limb segment
+  // of two markers with one hidden) children first, adding the joints they share with
+  // posed children, and parents first once more.
+  // With `prev` (the poses of an earlier frame, frames visited in order), a segment
+  // still unposed whose points only fix an axis (two points, or three nearly on one
+  // line: a heel, a toe and the ankle) keeps prev's turn about that axis, the axis
+  // itself turned onto this frame's.
+  void PosesAt(int f, const std::vector<Track>& tracks, const std::vector<std::vector<int>>& of_label,
+               const std::vector<Eigen::Vector3d>& place, std::vector<Pose>* pose,
+               const std::vector<Pose>* prev = nullptr) const;
 
   const std::vector<Track>& tracks_;
   const MarkerSet& ms_;
@@ -941,11 +963,8 @@ std::vector<int> StructureLabeller::Run(LabelSummary* s) {
   return out;
 }
 
-int StructureLabeller::Reacquire(std::vector<Track>* tracks_in, int num_frames) const {
-  std::vector<Track>& tracks = *tracks_in;
-  const int J = skel_.num_joints(), F = static_cast<int>(frames_.size());
-  // Each label's place on its segment, in the segment's template frame: measured over
-  // the window where possible, else the template's.
+std::vector<Eigen::Vector3d> StructureLabeller::Places() const {
+  const int F = static_cast<int>(frames_.size());
   std::vector<Eigen::Vector3d> place(nl_);
   for (int l = 0; l < nl_; ++l) {
     place[l] = scale_ * tmpl_[l];
@@ -961,29 +980,144 @@ int StructureLabeller::Reacquire(std::vector<Track>* tracks_in, int num_frames) 
     }
     if (n > 0) place[l] = sum / n;
   }
+  return place;
+}
+
+void StructureLabeller::PosesAt(int f, const std::vector<Track>& tracks, const std::vector<std::vector<int>>& of_label,
+                                const std::vector<Eigen::Vector3d>& place, std::vector<Pose>* pose_out,
+                                const std::vector<Pose>* prev) const {
+  const int J = skel_.num_joints();
+  std::vector<Pose>& pose = *pose_out;
+  pose.assign(J, Pose{});
+  const auto fit = [&](int j, bool children) {
+    std::vector<Eigen::Vector3d> src, dst;
+    const auto carry = [&]() {
+      // The two points farthest apart give the axis.
+      Pose q;
+      if (!prev || !(*prev)[j].valid || src.size() < 2) return q;
+      size_t a = 0, b = 1;
+      for (size_t u = 0; u < src.size(); ++u)
+        for (size_t v = u + 1; v < src.size(); ++v)
+          if ((src[u] - src[v]).squaredNorm() > (src[a] - src[b]).squaredNorm()) a = u, b = v;
+      constexpr double kMinAxis = 0.03;  // metres between the two points
+      if ((src[a] - src[b]).norm() < kMinAxis || (dst[a] - dst[b]).norm() < kMinAxis) return q;
+      const Eigen::Matrix3d& R0 = (*prev)[j].R;
+      const Eigen::Vector3d from = (R0 * (src[b] - src[a])).normalized(), to = (dst[b] - dst[a]).normalized();
+      q.R = Eigen::Quaterniond::FromTwoVectors(from, to).toRotationMatrix() * R0;
+      q.t = 0.5 * (dst[a] + dst[b]) - q.R * (0.5 * (src[a] + src[b]));
+      q.valid = true;
+      return q;
+    };
+    for (int l : seg_labels_[j])
+      for (int i : of_label[l])
+        if (tracks[i].has(f)) {
+          src.push_back(place[l]);
+          dst.push_back(tracks[i].pos[f - tracks[i].start]);
+        }
+    const int p = skel_.joints[j].parent;
+    if (p >= 0 && pose[p].valid) {
+      const Eigen::Vector3d lp = LinkPoint(j, p);
+      src.push_back(lp);
+      dst.push_back(pose[p].R * lp + pose[p].t);
+    }
+    for (int k = 0; k < J && children; ++k)
+      if (skel_.joints[k].parent == j && pose[k].valid) {
+        const Eigen::Vector3d lp = LinkPoint(k, j);
+        src.push_back(lp);
+        dst.push_back(pose[k].R * lp + pose[k].t);
+      }
+    const Pose q = FitPoints(src, dst).pose;
+    return q.valid || !children ? q : carry();
+  };
+  const auto matched = [&](int j) { return !seg_labels_[j].empty() && state_[j] == 1; };
+  for (int j = 0; j < J; ++j)
+    if (matched(j)) pose[j] = fit(j, false);
+  for (int j = J - 1; j >= 0; --j)
+    if (matched(j) && !pose[j].valid) pose[j] = fit(j, true);
+  for (int j = 0; j < J; ++j)
+    if (matched(j) && !pose[j].valid) pose[j] = fit(j, true);
+}
+
+int StructureLabeller::Resume(std::vector<Track>* tracks_in, int num_frames) const {
+  std::vector<Track>& tracks = *tracks_in;
+  const std::vector<Eigen::Vector3d> place = Places();
+  std::vector<std::vector<int>> of_label(nl_);
+  std::vector<std::vector<int>> starting(num_frames);
+  for (size_t i = 0; i < tracks.size(); ++i) {
+    if (tracks[i].label >= 0) of_label[tracks[i].label].push_back(static_cast<int>(i));
+    else if (tracks[i].start >= 0 && tracks[i].start < num_frames && tracks[i].samples() > 0)
+      starting[tracks[i].start].push_back(static_cast<int>(i));
+  }
+  constexpr double kRunnerUp = 1.5;  // another missing label must be this much farther
+  std::vector<Pose> pose, prev;
+  int labelled = 0;
+  for (int f = 0; f < num_frames; ++f) {
+    // Every frame is posed, each from the one before where its points fix only an axis.
+    std::swap(pose, prev);
+    PosesAt(f, tracks, of_label, place, &pose, prev.empty() ? nullptr : &prev);
+    if (starting[f].empty()) continue;
+    std::vector<int> missing;
+    std::vector<Eigen::Vector3d> pred;
+    for (int l = 0; l < nl_; ++l) {
+      const int j = seg_of_[l];
+      if (j < 0 || state_[j] != 1) continue;
+      bool held = false;
+      for (int h : of_label[l]) held |= f >= tracks[h].start && f < tracks[h].end();
+      if (held) continue;
+      if (!pose[j].valid) continue;
+      missing.push_back(l);
+      pred.push_back(pose[j].R * place[l] + pose[j].t);
+    }
+    if (missing.empty()) continue;
+    for (int i : starting[f]) {
+      const Track& T = tracks[i];
+      if (!T.has(f)) continue;
+      const Eigen::Vector3d& p = T.pos[0];
+      int best = -1;
+      double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
+      for (size_t k = 0; k < missing.size(); ++k) {
+        const double d = (pred[k] - p).norm();
+        if (d < d1) {
+          d2 = d1;
+          d1 = d;
+          best = static_cast<int>(k);
+        } else if (d < d2) {
+          d2 = d;
+        }
+      }
+      if (best < 0 || d1 > o_.gate || d2 < kRunnerUp * d1) continue;
+      // The label must be free over the whole track, and no other track starting here
+      // nearly as near it.
+      const int l = missing[best];
+      bool clear = true;
+      for (int h : of_label[l])
+        for (int g = std::max(T.start, tracks[h].start); g < std::min(T.end(), tracks[h].end()) && clear; ++g)
+          if (T.has(g) && tracks[h].has(g)) clear = false;
+      for (int o : starting[f])
+        if (o != i && tracks[o].has(f) && (pred[best] - tracks[o].pos[0]).norm() < kRunnerUp * d1) clear = false;
+      if (!clear) continue;
+      tracks[i].label = l;
+      of_label[l].push_back(i);
+      ++labelled;
+    }
+  }
+  return labelled;
+}
+
+int StructureLabeller::Reacquire(std::vector<Track>* tracks_in, int num_frames) const {
+  std::vector<Track>& tracks = *tracks_in;
+  const int J = skel_.num_joints();
+  const std::vector<Eigen::Vector3d> place = Places();
   std::vector<std::vector<int>> of_label(nl_);
   for (size_t i = 0; i < tracks.size(); ++i)
     if (tracks[i].label >= 0) of_label[tracks[i].label].push_back(static_cast<int>(i));
-  // Segment poses over the whole take, parents first.
+  // Segment poses over the whole take.
   std::vector<std::vector<Pose>> pose(J, std::vector<Pose>(num_frames));
-  for (int f = 0; f < num_frames; ++f)
-    for (int j = 0; j < J; ++j) {
-      if (seg_labels_[j].empty() || state_[j] != 1) continue;
-      std::vector<Eigen::Vector3d> src, dst;
-      for (int l : seg_labels_[j])
-        for (int i : of_label[l])
-          if (tracks[i].has(f)) {
-            src.push_back(place[l]);
-            dst.push_back(tracks[i].pos[f - tracks[i].start]);
-          }
-      const int p = skel_.joints[j].parent;
-      if (p >= 0 && pose[p][f].valid) {
-        const Eigen::Vector3d lp = LinkPoint(j, p);
-        src.push_back(lp);
-        dst.push_back(pose[p][f].R * lp + pose[p][f].t);
-      }
-      pose[j][f] = FitPoints(src, dst).pose;
-    }
+  std::vector<Pose> at;
+  for (int f = 0; f < num_frames; ++f) {
+    PosesAt(f, tracks, of_label, place, &at);
+    for (int j = 0; j < J; ++j) pose[j][f] = at[j];
+  }
   struct M {
     double d;
     int track, l;
@@ -1156,6 +1290,7 @@ MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, do
     // From the structure, a neighbour's motion is not trusted (the markers the window
     // did not see are the ones hardest to follow).
     s.relabelled_tracks += Propagate(&tracks, num_frames, prop_from, ref, same_segment, nl, o.gate, !s.structure);
+    if (s.structure) s.relabelled_tracks += sl->Resume(&tracks, num_frames);
     if (s.structure) {
       // The structure window need not open the take: labels are carried backwards too,
       // over the tracks reversed in time.
@@ -1168,6 +1303,7 @@ MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, do
         R.label = T.label;
       }
       s.relabelled_tracks += Propagate(&rev, num_frames, 0, ref, same_segment, nl, o.gate, false);
+      s.relabelled_tracks += sl->Resume(&rev, num_frames);
       for (size_t i = 0; i < tracks.size(); ++i) tracks[i].label = rev[i].label;
       // What the start of a track cannot tell, its whole course can.
       s.relabelled_tracks += sl->Reacquire(&tracks, num_frames);

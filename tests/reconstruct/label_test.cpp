@@ -157,11 +157,13 @@ TEST(LabelFromStructure, SubjectOfAnotherSize) {
   EXPECT_NEAR(s.structure_scale, kSize, 0.02);
 }
 
-// Share of the samples that must carry their (correct) label. Measured: 0.60-0.67 over
-// these three takes. The goal is all of them; missed: a resumed trajectory is labelled
-// only where its segment can be posed (three points: its markers and its joint), so a
-// hand marker, or a thigh or shank marker hidden while its partner is, stays unlabelled.
-constexpr double kMinLabelledShareAfterOcclusions = 0.6;
+// Share of the samples that must carry their (correct) label. Measured: 0.84-0.87 over
+// these three takes (0.84-0.93 over seeds 1-12, none wrong; 0.60-0.67 before resumed
+// trajectories were labelled at their first point from the segment posed there). The
+// goal is all of them; missed: a hand marker (one on its segment) is never posed, and a
+// trajectory resuming while every other marker of its segment is hidden too stays
+// unlabelled.
+constexpr double kMinLabelledShareAfterOcclusions = 0.8;
 
 TEST(LabelFromStructure, LabelsReturnAfterOcclusions) {
   // Every marker hidden for 10 to 40 frames at a random time after the first second,
