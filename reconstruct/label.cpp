@@ -992,16 +992,37 @@ void StructureLabeller::PosesAt(int f, const std::vector<Track>& tracks, const s
   const auto fit = [&](int j, bool children) {
     std::vector<Eigen::Vector3d> src, dst;
     const auto carry = [&]() {
-      // The two points farthest apart give the axis.
       Pose q;
-      if (!prev || !(*prev)[j].valid || src.size() < 2) return q;
+      const int p = skel_.joints[j].parent;
+      if (!prev || src.empty()) return q;
+      const bool parent_now = p >= 0 && pose[p].valid, parent_then = p >= 0 && (*prev)[p].valid;
+      // The turn the segment had against its parent in the frame before, or, where it had
+      // no pose then, the rest pose's (none).
+      Eigen::Matrix3d R0;
+      if ((*prev)[j].valid) {
+        R0 = parent_now && parent_then ? Eigen::Matrix3d(pose[p].R * (*prev)[p].R.transpose() * (*prev)[j].R)
+                                       : (*prev)[j].R;
+      } else if (parent_now) {
+        R0 = pose[p].R;
+      } else {
+        return q;
+      }
+      if (src.size() == 1) {
+        // Only the joint with the parent (a hand whose one marker is hidden): the segment
+        // keeps its turn against the parent. Not from the rest pose: that is a guess.
+        if (!(*prev)[j].valid || !parent_now || !parent_then) return q;
+        q.R = R0;
+        q.t = dst[0] - q.R * src[0];
+        q.valid = true;
+        return q;
+      }
+      // The two points farthest apart give the axis.
       size_t a = 0, b = 1;
       for (size_t u = 0; u < src.size(); ++u)
         for (size_t v = u + 1; v < src.size(); ++v)
           if ((src[u] - src[v]).squaredNorm() > (src[a] - src[b]).squaredNorm()) a = u, b = v;
       constexpr double kMinAxis = 0.03;  // metres between the two points
       if ((src[a] - src[b]).norm() < kMinAxis || (dst[a] - dst[b]).norm() < kMinAxis) return q;
-      const Eigen::Matrix3d& R0 = (*prev)[j].R;
       const Eigen::Vector3d from = (R0 * (src[b] - src[a])).normalized(), to = (dst[b] - dst[a]).normalized();
       q.R = Eigen::Quaterniond::FromTwoVectors(from, to).toRotationMatrix() * R0;
       q.t = 0.5 * (dst[a] + dst[b]) - q.R * (0.5 * (src[a] + src[b]));
