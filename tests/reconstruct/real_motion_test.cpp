@@ -7,11 +7,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <tuple>
 
 #include "core/body_model.h"
 #include "data-synth/recorded.h"
 #include "formats/c3d.h"
+#include "reconstruct/label.h"
 #include "reconstruct/label_eval.h"
 #include "reconstruct/reconstruct.h"
 #include "retarget/subject.h"
@@ -131,6 +133,12 @@ Subject SubjectFromRecording(const std::string& path, double start_s, double sec
   return subject;
 }
 
+// The subject of 85_02 calibrated from 1.5 s on, once per test process.
+const Subject& Subject85(const std::string& path) {
+  static const Subject s = SubjectFromRecording(path, 1.5, 0.0);
+  return s;
+}
+
 void ExpectLabelledBySubject(const RealRun& r) {
   const TruthScore& s = r.score;
   ExpectReconstructionFigures(s);
@@ -143,9 +151,76 @@ void ExpectLabelledBySubject(const RealRun& r) {
 TEST(RealMotion, Cmu85_02ExcerptLabelledWithTheSubject) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   const std::string path = data + "/c3d/cmu-85_02.c3d";
-  const Subject subject = SubjectFromRecording(path, 1.5, 0.0);
+  const Subject& subject = Subject85(path);
   const RealRun r = RenderAndReconstruct(path, 0.0, 1.5, &subject.markerset, {}, &subject.skeleton);
   ExpectLabelledBySubject(r);
+}
+
+// Labels that return after occlusions, on real motion: every marker of the recorded take
+// hidden once or twice for 10 to 40 frames at random after the first second, the
+// trajectories (split at the gaps, shuffled) labelled with the subject. Measured: no
+// label wrong, 83.9-94.9 % of the samples labelled over seeds 1-3 (58.1-59.9 % before
+// resumed trajectories were labelled at their first point).
+constexpr double kMinLabelledShareAfterOcclusions85 = 0.8;
+
+TEST(RealMotion, Cmu85_02OcclusionsLabelledWithTheSubject) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const std::string path = data + "/c3d/cmu-85_02.c3d";
+  const Subject& subject = Subject85(path);
+  const MarkerTrajectories truth = synth::PlaceInStudio(ReadC3d(path), {}, path);
+  for (uint32_t seed = 1; seed <= 3; ++seed) {
+    SCOPED_TRACE(seed);
+    MarkerTrajectories mt = truth;
+    std::mt19937 rng(seed);
+    std::uniform_int_distribution<int> at(static_cast<int>(mt.fps), mt.num_frames - 50), len(10, 40);
+    for (int k = 0; k < mt.num_markers(); ++k)
+      for (int g = 0; g < 1 + k % 2; ++g) {
+        const int f0 = at(rng), n = len(rng);
+        for (int f = f0; f < f0 + n && f < mt.num_frames; ++f) mt.at(f, k) = MissingPoint();
+      }
+    // One track per run of samples, in random order; truth[i]: the marker-set index.
+    std::vector<Track> tracks;
+    std::vector<int> marker;
+    for (int k = 0; k < mt.num_markers(); ++k) {
+      const int l = subject.markerset.Find(mt.labels[k]);
+      Track t;
+      for (int f = 0; f <= mt.num_frames; ++f) {
+        if (f < mt.num_frames && mt.valid(f, k)) {
+          if (t.pos.empty()) t.start = f;
+          t.pos.push_back(mt.at(f, k));
+          t.residual.push_back(1e-4f);
+          t.cameras.push_back(3);
+        } else if (!t.pos.empty()) {
+          tracks.push_back(t);
+          marker.push_back(l);
+          t = Track{};
+        }
+      }
+    }
+    std::vector<size_t> order(tracks.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::shuffle(order.begin(), order.end(), rng);
+    std::vector<Track> shuffled;
+    std::vector<int> truth_label;
+    for (size_t i : order) {
+      shuffled.push_back(tracks[i]);
+      truth_label.push_back(marker[i]);
+    }
+    LabelSummary ls;
+    LabelTracks(&shuffled, mt.num_frames, mt.fps, subject.markerset, subject.skeleton, LabelOptions{}, &ls);
+    long samples = 0, correct = 0;
+    int wrong = 0, unlabelled = 0;
+    for (size_t i = 0; i < shuffled.size(); ++i) {
+      samples += shuffled[i].samples();
+      if (shuffled[i].label < 0) ++unlabelled;
+      else if (shuffled[i].label == truth_label[i]) correct += shuffled[i].samples();
+      else ++wrong;
+    }
+    std::printf("85_02 with occlusions, seed %u: %zu trajectories, %d wrong, %d unlabelled; %.1f %% of the samples "
+                "labelled correctly\n", seed, shuffled.size(), wrong, unlabelled, 100.0 * correct / samples);
+    EXPECT_EQ(wrong, 0);
+    EXPECT_GE(correct, kMinLabelledShareAfterOcclusions85 * samples);
+  }
 }
 
 // Why the structure labelling finds no segment on 85_02: its same-segment markers are
@@ -213,7 +288,7 @@ TEST(RealMotion, Cmu85_02DistancesAgainstTheTemplate) {
 TEST(RealMotion, DISABLED_Cmu85_02DistancesAgainstTheSubject) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   const std::string path = data + "/c3d/cmu-85_02.c3d";
-  const Subject subject = SubjectFromRecording(path, 1.5, 0.0);
+  const Subject& subject = Subject85(path);
   const MarkerTrajectories t = synth::PlaceInStudio(ReadC3d(path), {}, path);
   SameSegmentDistances(t, subject.markerset, subject.skeleton);
 }
@@ -568,7 +643,7 @@ TEST(RealMotionLong, Cmu85_02Whole) {
 TEST(RealMotionLong, Cmu85_02WholeLabelledWithTheSubject) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   const std::string path = data + "/c3d/cmu-85_02.c3d";
-  const Subject subject = SubjectFromRecording(path, 1.5, 0.0);
+  const Subject& subject = Subject85(path);
   const RealRun r = RenderAndReconstruct(path, 0.0, 0.0, &subject.markerset, {}, &subject.skeleton);
   ExpectLabelledBySubject(r);
   const MarkerTrajectories truth = synth::PlaceInStudio(ReadC3d(path), {}, path);
