@@ -483,10 +483,10 @@ class StructureLabeller {
   int Reacquire(std::vector<Track>* tracks, int num_frames) const;
   // Labels unlabelled tracks at their first sample: where the track starts while no live
   // track holds a label, the label's place on its segment, the segment posed at that
-  // frame (below), within `gate` of the track's first point and clearly nearer than any
-  // other missing label's. Frames in order, so a label found early helps pose a segment
-  // later; run on tracks reversed in time, it labels them by their last sample. Returns
-  // the tracks labelled.
+  // frame (below), within `leftover_gate` of the track's first point and clearly nearer
+  // than any other missing label's. Frames in order, so a label found early helps pose a
+  // segment later; run on tracks reversed in time, it labels them by their last sample.
+  // Returns the tracks labelled.
   int Resume(std::vector<Track>* tracks, int num_frames) const;
 
  private:
@@ -1106,7 +1106,7 @@ int StructureLabeller::Resume(std::vector<Track>* tracks_in, int num_frames) con
           d2 = d;
         }
       }
-      if (best < 0 || d1 > o_.gate || d2 < kRunnerUp * d1) continue;
+      if (best < 0 || d1 > o_.leftover_gate || d2 < kRunnerUp * d1) continue;
       // The label must be free over the whole track, and no other track starting here
       // nearly as near it.
       const int l = missing[best];

@@ -157,12 +157,12 @@ TEST(LabelFromStructure, SubjectOfAnotherSize) {
   EXPECT_NEAR(s.structure_scale, kSize, 0.02);
 }
 
-// Share of the samples that must carry their (correct) label. Measured: 0.85-0.91 over
-// these three takes (0.85-0.98 over seeds 1-12, none wrong; 0.60-0.67 before resumed
+// Share of the samples that must carry their (correct) label. Measured: 0.89-0.93 over
+// these three takes (0.88-1.00 over seeds 1-12, none wrong; 0.60-0.67 before resumed
 // trajectories were labelled at their first point from the segment posed there). The
 // goal is all of them; missed: a trajectory resuming while the rest of its segment and
 // its neighbours are hidden too, or after its segment turned far, stays unlabelled.
-constexpr double kMinLabelledShareAfterOcclusions = 0.8;
+constexpr double kMinLabelledShareAfterOcclusions = 0.85;
 
 TEST(LabelFromStructure, LabelsReturnAfterOcclusions) {
   // Every marker hidden for 10 to 40 frames at a random time after the first second,

@@ -159,9 +159,9 @@ TEST(RealMotion, Cmu85_02ExcerptLabelledWithTheSubject) {
 // Labels that return after occlusions, on real motion: every marker of the recorded take
 // hidden once or twice for 10 to 40 frames at random after the first second, the
 // trajectories (split at the gaps, shuffled) labelled with the subject. Measured: no
-// label wrong, 83.9-94.9 % of the samples labelled over seeds 1-3 (58.1-59.9 % before
-// resumed trajectories were labelled at their first point).
-constexpr double kMinLabelledShareAfterOcclusions85 = 0.8;
+// label wrong, 92.4-100 % of the samples labelled over seeds 1-3 (92.4-100 % over seeds
+// 1-8; 58.1-59.9 % before resumed trajectories were labelled at their first point).
+constexpr double kMinLabelledShareAfterOcclusions85 = 0.9;
 
 TEST(RealMotion, Cmu85_02OcclusionsLabelledWithTheSubject) {
   MOCAP_REQUIRE_SHARED_DATA(data);
