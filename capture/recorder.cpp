@@ -294,7 +294,13 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     // latest one's time to the main thread and wait for the start instant.
     bool pending = false;
     int warm_frames = 0;
+    const bool paced = cam.Paced();
     while (!armed && !external_stop()) {
+      if (!paced && s.got_first) {
+        // Unpaced: its next frame waits until the recording starts.
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        continue;
+      }
       const GrabStatus g = cam.Grab(fp.get(), 100, &err);
       if (g == GrabStatus::kFrame) {
         pending = true;

@@ -74,6 +74,11 @@ class CameraSource {
   virtual GrabStatus Grab(Frame* frame, int timeout_ms, std::string* error = nullptr) = 0;
   // Frames the device or its driver reported lost (e.g. Aravis buffer underruns).
   virtual int64_t DriverDrops() { return 0; }
+  // Whether frames come at the camera's own rate (every real camera). A source that
+  // delivers each frame as soon as it is asked for (an unpaced synthetic camera) returns
+  // false: the recorder then stops taking its frames once it is warm, so that waiting for
+  // slower cameras does not carry it frames ahead of them.
+  virtual bool Paced() const { return true; }
 };
 
 struct ListOptions {

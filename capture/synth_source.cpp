@@ -129,6 +129,7 @@ class SynthSource : public CameraSource {
     if (m == TriggerMode::kHardware) throw Error(info_.id + ": no trigger input");
     trigger_ = m;
   }
+  bool Paced() const override { return opt_.realtime || trigger_ == TriggerMode::kSoftware; }
   void SoftwareTrigger() override {
     std::lock_guard<std::mutex> lock(mu_);
     ++triggers_;

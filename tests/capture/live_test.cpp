@@ -204,6 +204,13 @@ TEST_F(LiveRecording, RecordsCentroidsOnlyAndEveryFrame) {
   EXPECT_EQ(s.frames_incomplete, 0);
   EXPECT_EQ(s.frames_late, 0);
   EXPECT_GE(s.start.tpose_frame, 0);
+  // Unpaced cameras wait once warm (three frames each) for the slower ones, so the take
+  // starts at their third, last warm-up frame, in the performance's opening T-pose
+  // (0.3 s), however long the slowest took to start: before, the fast ones ran on, and
+  // the take could start after the T-pose.
+  constexpr int64_t kLastWarmupFrameId = 2;
+  ASSERT_TRUE(frame_ids_.count(0));
+  EXPECT_EQ(frame_ids_[0], kLastWarmupFrameId);
   EXPECT_EQ(int(sent_.size()), frames);
   for (size_t i = 0; i < sent_.size(); ++i) EXPECT_EQ(sent_[i].frame, int(i));
   const Detections det = live_->detections(frames);
