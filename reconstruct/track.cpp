@@ -29,18 +29,32 @@ PointTracker::PointTracker(const TrackOptions& o) : opt_(o) {}
 void PointTracker::Add(int f, const std::vector<Point3D>& pts) {
   last_frame_ = f;
   cands_.clear();
+  // The points sorted by x: a track's candidates lie within its gate of its prediction's
+  // x (a point with a non-finite coordinate is never within a gate).
+  by_x_.clear();
+  for (size_t p = 0; p < pts.size(); ++p)
+    if (pts[p].position.allFinite()) by_x_.push_back({pts[p].position.x(), static_cast<int>(p)});
+  std::sort(by_x_.begin(), by_x_.end());
   for (size_t a = 0; a < active_.size(); ++a) {
     const Active& A = active_[a];
     const Eigen::Vector3d pred = A.has_v ? Eigen::Vector3d(A.p + A.v * (f - A.last)) : A.p;
     const double gate = opt_.gate * (1.0 + 0.5 * (f - A.last - 1));
-    for (size_t p = 0; p < pts.size(); ++p) {
+    // A margin over the gate (the test below decides): rounding of the x difference.
+    const double lo = pred.x() - gate * (1 + 1e-9), hi = pred.x() + gate * (1 + 1e-9);
+    auto it = std::lower_bound(by_x_.begin(), by_x_.end(), std::make_pair(lo, -1));
+    for (; it != by_x_.end() && it->first <= hi; ++it) {
+      const int p = it->second;
       const double d2 = (pts[p].position - pred).squaredNorm();
       if (d2 > gate * gate * (1 + 1e-12)) continue;  // most pairs: no square root
       const double d = std::sqrt(d2);
-      if (d < gate) cands_.push_back({d, static_cast<int>(a), static_cast<int>(p)});
+      if (d < gate) cands_.push_back({d, static_cast<int>(a), p});
     }
   }
-  std::sort(cands_.begin(), cands_.end(), [](const Cand& x, const Cand& y) { return x.d < y.d; });
+  // Closest pairs first; equal distances in track, then point order.
+  std::sort(cands_.begin(), cands_.end(), [](const Cand& x, const Cand& y) {
+    if (x.d != y.d) return x.d < y.d;
+    return x.a != y.a ? x.a < y.a : x.p < y.p;
+  });
   a_used_.assign(active_.size(), 0);
   p_used_.assign(pts.size(), 0);
   for (const Cand& c : cands_) {

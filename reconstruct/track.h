@@ -2,6 +2,7 @@
 // association of the closest pairs first, trajectories surviving short gaps.
 #pragma once
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "reconstruct/triangulate.h"
@@ -57,6 +58,7 @@ class PointTracker {
   std::vector<Active> active_;
   std::vector<Cand> cands_;
   std::vector<char> a_used_, p_used_;
+  std::vector<std::pair<double, int>> by_x_;  // the frame's points by x (finite ones)
   int last_frame_ = -1;
 };
 

@@ -41,16 +41,22 @@ bool MarkSharedRays(int n, int nc, double lim, double same_m, XFn X, RaysFn rays
   if (!(lim > 0) || n < 2) return false;
   // Each point projected into the cameras it has no ray in; per camera, the points that
   // project into it (a ray need only be tested against those: about one in four).
-  thread_local std::vector<int> lacking, lacking_start;
+  // The projections are kept with the list, contiguous per camera.
+  struct Lacking {
+    Eigen::Vector2d px;
+    int j;
+  };
+  thread_local std::vector<Lacking> lacking;
+  thread_local std::vector<int> lacking_start;
   proj->resize(static_cast<size_t>(n) * nc);
   lacking.clear();
   lacking_start.assign(static_cast<size_t>(nc) + 1, 0);
   for (int c = 0; c < nc; ++c) {
     lacking_start[c] = static_cast<int>(lacking.size());
-    for (int j = 0; j < n; ++j)
-      if (!((*has)[j] >> c & 1u) && project(c, X(j), &(*proj)[static_cast<size_t>(j) * nc + c]) &&
-          (*proj)[static_cast<size_t>(j) * nc + c].allFinite())
-        lacking.push_back(j);
+    for (int j = 0; j < n; ++j) {
+      Eigen::Vector2d& pj = (*proj)[static_cast<size_t>(j) * nc + c];
+      if (!((*has)[j] >> c & 1u) && project(c, X(j), &pj) && pj.allFinite()) lacking.push_back({pj, j});
+    }
   }
   lacking_start[nc] = static_cast<int>(lacking.size());
   bool any = false;
@@ -62,8 +68,9 @@ bool MarkSharedRays(int n, int nc, double lim, double same_m, XFn X, RaysFn rays
       const double a = area(i, k);
       const double r2 = std::max(lim * lim, a > 0 ? a / M_PI : 0.0);
       for (int t = lacking_start[c]; t < lacking_start[c + 1] && !(*shared)[r]; ++t) {
-        const int j = lacking[t];  // never i: i has a ray in c
-        if (((*proj)[static_cast<size_t>(j) * nc + c] - q).squaredNorm() >= r2) continue;
+        const Lacking& L = lacking[t];
+        const int j = L.j;  // never i: i has a ray in c
+        if ((L.px - q).squaredNorm() >= r2) continue;
         const bool better = rays(j) != rays(i) ? rays(j) > rays(i)
                             : residual(j) != residual(i) ? residual(j) < residual(i)
                                                          : j < i;
@@ -368,6 +375,12 @@ namespace {
 
 constexpr int kSeedMinRays = 3;  // fewer claims are left to the all-pairs matching
 constexpr double kCellPx = 64;   // grid cell over each image, pixels
+// Gauss-Newton refinement (FrameMatcher::Refine) stops once a step is under kStepM, or
+// the estimated distance left to the minimum is under kRemainingM. Where RefinePoint
+// converges the points agree to about 1e-12 m (on the benchmark's take, 2.5e-10 m at
+// worst, on two-ray points that converge slowly).
+constexpr double kStepM = 1e-9;
+constexpr double kRemainingM = 1e-12;
 
 // True when the smallest eigenvalue of the symmetric positive semi-definite A is below
 // 1e-6 x max(1, largest): near-parallel rays. The determinant bounds it from below
@@ -384,7 +397,7 @@ bool NearlySingular(const Eigen::Matrix3d& A) {
 // Solves the symmetric 3x3 system A x = b through the adjugate (the normal equations
 // here are small and well conditioned; an LDLT costs several times more). False when
 // A is singular or the solution not finite.
-bool SolveSymmetric3(const Eigen::Matrix3d& A, const Eigen::Vector3d& b, Eigen::Vector3d* x) {
+inline bool SolveSymmetric3(const Eigen::Matrix3d& A, const Eigen::Vector3d& b, Eigen::Vector3d* x) {
   const double a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a11 = A(1, 1), a12 = A(1, 2), a22 = A(2, 2);
   const double c00 = a11 * a22 - a12 * a12, c01 = a02 * a12 - a01 * a22, c02 = a01 * a12 - a02 * a11;
   const double det = a00 * c00 + a01 * c01 + a02 * c02;
@@ -396,11 +409,45 @@ bool SolveSymmetric3(const Eigen::Matrix3d& A, const Eigen::Vector3d& b, Eigen::
   return x->allFinite();
 }
 
+// Radial-tangential distortion (Intrinsics::Distort for kPinholeRadtan) of the normalized
+// point (x, y), written out; r2 = x^2 + y^2 and radial are returned for the Jacobian.
+inline void RadtanDistort(const double* k, double x, double y, double* xd, double* yd, double* r2,
+                          double* radial) {
+  *r2 = x * x + y * y;
+  *radial = 1 + *r2 * (k[0] + *r2 * (k[1] + *r2 * k[4]));
+  const double xy2 = 2 * x * y;
+  *xd = x * *radial + k[2] * xy2 + k[3] * (*r2 + 2 * x * x);
+  *yd = y * *radial + k[2] * (*r2 + 2 * y * y) + k[3] * xy2;
+}
+
+// d(distorted)/d(normalized) of RadtanDistort at (x, y), as Intrinsics::DistortJacobian
+// without the focal lengths: [a b; b d] (the matrix is symmetric for this model).
+inline void RadtanJacobian(const double* k, double x, double y, double r2, double radial, double* a, double* b,
+                           double* d) {
+  const double dr = k[0] + r2 * (2 * k[1] + 3 * r2 * k[4]);  // d radial / d r2
+  *a = radial + 2 * x * x * dr + 2 * k[2] * y + 6 * k[3] * x;
+  *b = 2 * x * y * dr + 2 * k[2] * x + 2 * k[3] * y;
+  *d = radial + 2 * y * y * dr + 6 * k[2] * y + 2 * k[3] * x;
+}
+
+// Intrinsics::ProjectCam of the camera point pc (no Jacobian), the radtan model written
+// out (the other goes through ProjectCam).
+inline bool ProjectPoint(const Intrinsics& in, const Eigen::Vector3d& pc, Eigen::Vector2d* px) {
+  if (in.model != LensModel::kPinholeRadtan) return in.ProjectCam(pc, px);
+  if (pc.z() <= 1e-12) return false;
+  const double iz = 1.0 / pc.z();
+  double xd, yd, r2, radial;
+  RadtanDistort(in.dist.data(), pc.x() * iz, pc.y() * iz, &xd, &yd, &r2, &radial);
+  *px = Eigen::Vector2d(in.fx * xd + in.cx, in.fy * yd + in.cy);
+  return true;
+}
+
 // Intrinsics::ProjectCam with its Jacobian, for the pinhole-radtan model written out
 // (the other model goes through ProjectCam): pixel and d(pixel)/d(world point) for the
-// camera point pc = R X + t.
-bool ProjectWithJacobian(const Intrinsics& in, const Eigen::Matrix3d& R, const Eigen::Vector3d& pc,
-                         Eigen::Vector2d* px, Eigen::Matrix<double, 2, 3>* Jw) {
+// camera point pc = R X + t. With u = (R.row(0) - x R.row(2)) / z and v likewise for y
+// (d(x, y)/d(X)), the rows are fx (a u + b v) and fy (b u + d v).
+inline bool ProjectWithJacobian(const Intrinsics& in, const Eigen::Matrix3d& R, const Eigen::Vector3d& pc,
+                                Eigen::Vector2d* px, Eigen::Matrix<double, 2, 3>* Jw) {
   if (in.model != LensModel::kPinholeRadtan) {
     Eigen::Matrix<double, 2, 3> J;
     if (!in.ProjectCam(pc, px, &J)) return false;
@@ -411,29 +458,79 @@ bool ProjectWithJacobian(const Intrinsics& in, const Eigen::Matrix3d& R, const E
   const double* k = in.dist.data();
   const double iz = 1.0 / pc.z();
   const double x = pc.x() * iz, y = pc.y() * iz;
-  const double r2 = x * x + y * y;
-  const double radial = 1 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]));
-  const double dr = k[0] + r2 * (2 * k[1] + 3 * r2 * k[4]);  // d radial / d r2
-  const double xy2 = 2 * x * y;
-  const double xd = x * radial + k[2] * xy2 + k[3] * (r2 + 2 * x * x);
-  const double yd = y * radial + k[2] * (r2 + 2 * y * y) + k[3] * xy2;
+  double xd, yd, r2, radial, a, b, d;
+  RadtanDistort(k, x, y, &xd, &yd, &r2, &radial);
+  RadtanJacobian(k, x, y, r2, radial, &a, &b, &d);
   *px = Eigen::Vector2d(in.fx * xd + in.cx, in.fy * yd + in.cy);
-  // d(pixel)/d(x, y), as Intrinsics::DistortJacobian.
-  const double a = in.fx * (radial + 2 * x * x * dr + 2 * k[2] * y + 6 * k[3] * x);
-  const double b = in.fx * (xy2 * dr + 2 * k[2] * x + 2 * k[3] * y);
-  const double c = in.fy * (xy2 * dr + 2 * k[2] * x + 2 * k[3] * y);
-  const double d = in.fy * (radial + 2 * y * y * dr + 6 * k[2] * y + 2 * k[3] * x);
-  // d(x, y)/d(pc) = [iz 0 -x iz; 0 iz -y iz]; then d(pc)/d(X) = R.
-  Eigen::Matrix<double, 2, 3> J;
-  J << a * iz, b * iz, -(a * x + b * y) * iz, c * iz, d * iz, -(c * x + d * y) * iz;
-  Jw->noalias() = J * R;
+  const double fa = in.fx * a * iz, fb = in.fx * b * iz, gb = in.fy * b * iz, gd = in.fy * d * iz;
+  for (int j = 0; j < 3; ++j) {
+    const double u = R(0, j) - x * R(2, j), v = R(1, j) - y * R(2, j);
+    (*Jw)(0, j) = fa * u + fb * v;
+    (*Jw)(1, j) = gb * u + gd * v;
+  }
   return true;
 }
 
+// Undistort (below) of four normalized points (tx, ty) of a radtan lens at once, each
+// with exactly the scalar iteration: the lanes run in lockstep, a lane that has
+// converged (or met a singular Jacobian) is left as it is, so the four dependency
+// chains interleave instead of running one after the other.
+void UndistortRadtan4(const double* k, const double* tx, const double* ty, double* x, double* y) {
+  bool active[4];
+  for (int l = 0; l < 4; ++l) {
+    double xd, yd, r2, radial;
+    RadtanDistort(k, tx[l], ty[l], &xd, &yd, &r2, &radial);
+    x[l] = 2 * tx[l] - xd;
+    y[l] = 2 * ty[l] - yd;
+    if (!std::isfinite(x[l]) || !std::isfinite(y[l])) x[l] = tx[l], y[l] = ty[l];
+    active[l] = true;
+  }
+  for (int it = 0; it < 20; ++it) {
+    bool any = false;
+    for (int l = 0; l < 4; ++l) {
+      double xd, yd, r2, radial, a, b, d;
+      RadtanDistort(k, x[l], y[l], &xd, &yd, &r2, &radial);
+      const double ex = xd - tx[l], ey = yd - ty[l];
+      RadtanJacobian(k, x[l], y[l], r2, radial, &a, &b, &d);
+      const double det = a * d - b * b;
+      const bool step = active[l] && !(ex * ex + ey * ey < 1e-24) && !(std::abs(det) < 1e-12);
+      const double id = 1.0 / det;
+      const double nx = x[l] - (d * ex - b * ey) * id, ny = y[l] - (a * ey - b * ex) * id;
+      x[l] = step ? nx : x[l];
+      y[l] = step ? ny : y[l];
+      active[l] = step;
+      any |= step;
+    }
+    if (!any) break;
+  }
+}
+
 // Intrinsics::Undistort's Newton iteration, started one fixed-point step closer
-// (x = target - (distort(x) - x)), which saves an iteration or two on a mild lens.
+// (x = target - (distort(x) - x)), which saves an iteration or two on a mild lens. The
+// radtan model is written out (distortion and Jacobian in one pass, no pixel scaling).
 Eigen::Vector2d Undistort(const Intrinsics& in, const Eigen::Vector2d& px) {
   const Eigen::Vector2d target((px.x() - in.cx) / in.fx, (px.y() - in.cy) / in.fy);
+  if (in.model == LensModel::kPinholeRadtan) {
+    const double* k = in.dist.data();
+    const double tx = target.x(), ty = target.y();
+    double xd, yd, r2, radial;
+    RadtanDistort(k, tx, ty, &xd, &yd, &r2, &radial);
+    double x = 2 * tx - xd, y = 2 * ty - yd;
+    if (!std::isfinite(x) || !std::isfinite(y)) x = tx, y = ty;
+    for (int it = 0; it < 20; ++it) {
+      RadtanDistort(k, x, y, &xd, &yd, &r2, &radial);
+      const double ex = xd - tx, ey = yd - ty;
+      if (ex * ex + ey * ey < 1e-24) break;
+      double a, b, d;
+      RadtanJacobian(k, x, y, r2, radial, &a, &b, &d);
+      const double det = a * d - b * b;
+      if (std::abs(det) < 1e-12) break;
+      const double id = 1.0 / det;
+      x -= (d * ex - b * ey) * id;
+      y -= (a * ey - b * ex) * id;
+    }
+    return Eigen::Vector2d(x, y);
+  }
   double xd, yd;
   in.Distort(target.x(), target.y(), &xd, &yd);
   Eigen::Vector2d xn(2 * target.x() - xd, 2 * target.y() - yd);
@@ -470,23 +567,21 @@ FrameMatcher::FrameMatcher(const Rig& rig, const CorrespondOptions& opt) : opt_(
     max_h = std::max(max_h, cam.intrinsics.height);
   }
   cell_px_ = kCellPx;
+  inv_cell_px_ = 1.0 / kCellPx;
   cell_w_ = static_cast<int>(std::ceil(max_w / cell_px_)) + 1;
   cell_h_ = static_cast<int>(std::ceil(max_h / cell_px_)) + 1;
   cell_start_.resize(cams_.size());
   for (auto& v : cell_start_) v.assign(static_cast<size_t>(cell_w_) * cell_h_ + 1, 0);
 }
 
-bool FrameMatcher::Project(int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) const {
+inline bool FrameMatcher::Project(int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) const {
   const Cam& k = cams_[c];
-  return k.in.ProjectCam(k.R * X + k.t, px);
+  return ProjectPoint(k.in, k.R * X + k.t, px);
 }
 
-int FrameMatcher::Nearest(int c, const Eigen::Vector2d& px, double gate, bool unused_only) const {
+inline int FrameMatcher::Nearest(int c, const Eigen::Vector2d& px, double gate, bool unused_only) const {
   if (!px.allFinite()) return -1;
-  auto cell = [&](double v, int n) {
-    const double q = std::floor(v / cell_px_);
-    return q < 0 ? 0 : q >= n - 1 ? n - 1 : static_cast<int>(q);
-  };
+  auto cell = [&](double v, int n) { return Cell(v, n); };
   const int x0 = cell(px.x() - gate, cell_w_), x1 = cell(px.x() + gate, cell_w_);
   const int y0 = cell(px.y() - gate, cell_h_), y1 = cell(px.y() + gate, cell_h_);
   const std::vector<int>& start = cell_start_[c];
@@ -518,35 +613,67 @@ bool FrameMatcher::Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) 
   return SolveSymmetric3(A, b, X);
 }
 
-// RefinePoint with the prepared cameras; lin_ is left holding each ray's residual and
-// Jacobian at the returned point.
-double FrameMatcher::Refine(const std::vector<int>& obs, Eigen::Vector3d* X, int iterations) {
+// RefinePoint with the prepared cameras, of h's point from h's rays; h->lin is left
+// holding each ray's residual at the returned point and its Jacobian there (after a
+// converged step: at the point one step before, under 1e-9 m away). The normal
+// equations are accumulated in their upper triangle.
+double FrameMatcher::Refine(Hyp* h, int iterations) {
   double rms = 0;
-  lin_.resize(obs.size());
+  const size_t nobs = h->obs.size();
+  h->lin.resize(nobs);
+  Eigen::Vector3d& X = h->X;
+  double prev_step = 0;
   for (int it = 0; it <= iterations; ++it) {
-    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    double h00 = 0, h01 = 0, h02 = 0, h11 = 0, h12 = 0, h22 = 0, g0 = 0, g1 = 0, g2 = 0;
     double sq = 0;
     int n = 0;
-    for (size_t i = 0; i < obs.size(); ++i) {
-      const Obs& o = obs_[obs[i]];
+    for (size_t i = 0; i < nobs; ++i) {
+      const Obs& o = obs_[h->obs[i]];
       const Cam& k = cams_[o.camera];
       Eigen::Vector2d px;
-      Lin& l = lin_[i];
-      l.ok = ProjectWithJacobian(k.in, k.R, k.R * *X + k.t, &px, &l.J);
+      Lin& l = h->lin[i];
+      l.ok = ProjectWithJacobian(k.in, k.R, k.R * X + k.t, &px, &l.J);
       if (!l.ok) continue;
       l.r = px - o.px;
-      H.noalias() += l.J.transpose() * l.J;
-      g.noalias() += l.J.transpose() * l.r;
-      sq += l.r.squaredNorm();
+      const Eigen::Matrix<double, 2, 3>& J = l.J;
+      const double r0 = l.r[0], r1 = l.r[1];
+      h00 += J(0, 0) * J(0, 0) + J(1, 0) * J(1, 0);
+      h01 += J(0, 0) * J(0, 1) + J(1, 0) * J(1, 1);
+      h02 += J(0, 0) * J(0, 2) + J(1, 0) * J(1, 2);
+      h11 += J(0, 1) * J(0, 1) + J(1, 1) * J(1, 1);
+      h12 += J(0, 1) * J(0, 2) + J(1, 1) * J(1, 2);
+      h22 += J(0, 2) * J(0, 2) + J(1, 2) * J(1, 2);
+      g0 += J(0, 0) * r0 + J(1, 0) * r1;
+      g1 += J(0, 1) * r0 + J(1, 1) * r1;
+      g2 += J(0, 2) * r0 + J(1, 2) * r1;
+      sq += r0 * r0 + r1 * r1;
       ++n;
     }
     rms = n ? std::sqrt(sq / n) : 0;
     if (it == iterations || n < 2) break;
+    Eigen::Matrix3d H;
+    H << h00, h01, h02, h01, h11, h12, h02, h12, h22;
     Eigen::Vector3d dx;
-    if (!SolveSymmetric3(H, -g, &dx)) break;
-    *X += dx;
-    if (dx.norm() < 1e-9) iterations = it + 1;  // one more pass for the residual there
+    if (!SolveSymmetric3(H, Eigen::Vector3d(-g0, -g1, -g2), &dx)) break;
+    X += dx;
+    const double step = dx.norm();
+    // Converged: the step is under kStepM (RefinePoint's test), or the steps shrink so
+    // fast (by q = step / previous) that the rest of the way to the minimum, about
+    // step q / (1 - q), is under kRemainingM. The residuals at the moved point then
+    // follow from the last pass to first order (the error is of order |dx|^2, under
+    // 1e-12 px for such steps), which saves the pass RefinePoint spends on them.
+    if (step < kStepM || (it > 0 && step < 0.5 * prev_step && step * step < kRemainingM * (prev_step - step))) {
+      sq = 0;
+      for (size_t i = 0; i < nobs; ++i) {
+        Lin& l = h->lin[i];
+        if (!l.ok) continue;
+        l.r.noalias() += l.J * dx;
+        sq += l.r.squaredNorm();
+      }
+      rms = std::sqrt(sq / n);
+      break;
+    }
+    prev_step = step;
   }
   return rms;
 }
@@ -554,19 +681,19 @@ double FrameMatcher::Refine(const std::vector<int>& obs, Eigen::Vector3d* X, int
 bool FrameMatcher::Solve(Hyp* h) {
   while (static_cast<int>(h->obs.size()) >= opt_.min_rays) {
     if (!Triangulate(h->obs, &h->X)) return false;
-    h->residual = Refine(h->obs, &h->X, 5);
-    // The reprojection errors at the point are the residuals of Refine's last pass.
+    h->residual = Refine(h, 5);
+    // The reprojection errors at the point are the residuals Refine leaves.
     double worst = 0;
     size_t wi = 0;
     for (size_t i = 0; i < h->obs.size(); ++i) {
-      if (!lin_[i].ok) return false;  // behind a camera
-      const double e = lin_[i].r.norm();
+      if (!h->lin[i].ok) return false;  // behind a camera
+      const double e = h->lin[i].r.squaredNorm();
       if (e > worst) {
         worst = e;
         wi = i;
       }
     }
-    if (worst <= opt_.max_reprojection) return true;
+    if (worst <= opt_.max_reprojection * opt_.max_reprojection) return true;
     h->obs.erase(h->obs.begin() + static_cast<long>(wi));
   }
   return false;
@@ -590,24 +717,31 @@ void FrameMatcher::Gather(Hyp* h, bool unused_only) const {
 // point: the point without ray i is one Gauss-Newton step from it (the gradient of the
 // other rays' error there is minus ray i's), and every ray's error at that point follows
 // from its residual and Jacobian (to about 1e-5 px for the 0.1 mm such a step moves).
+// The other rays' summed squared error at the moved point is a quadratic in the step,
+// sum_j |r_j|^2 + 2 dx . g_i + dx' H_i dx over j != i, so each left-out ray costs O(1).
+// h->lin holds the rays' residuals and Jacobians at h->X (every path that changes the
+// rays or the point ends with Refine).
 void FrameMatcher::RejectOutliers(Hyp* h) {
   if (!(opt_.outlier_px > 0)) return;
   const size_t keep = static_cast<size_t>(std::max(opt_.min_rays, 2));
-  if (h->obs.size() > keep) Refine(h->obs, &h->X, 0);  // the rays' residuals and Jacobians
   while (h->obs.size() > keep) {
     const size_t n = h->obs.size();
     Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
     Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    double S = 0;
+    int m_all = 0;
     for (size_t i = 0; i < n; ++i) {
-      const Lin& l = lin_[i];
+      const Lin& l = h->lin[i];
       if (!l.ok) continue;
       H.noalias() += l.J.transpose() * l.J;
       g.noalias() += l.J.transpose() * l.r;
+      S += l.r.squaredNorm();
+      ++m_all;
     }
     double worst = -1, worst_others = 0;
     size_t wi = 0;
     for (size_t i = 0; i < n; ++i) {
-      const Lin& li = lin_[i];
+      const Lin& li = h->lin[i];
       if (!li.ok) continue;
       const Eigen::Matrix3d Hi = H - li.J.transpose() * li.J;
       const Eigen::Vector3d gi = g - li.J.transpose() * li.r;
@@ -615,14 +749,9 @@ void FrameMatcher::RejectOutliers(Hyp* h) {
       if (!SolveSymmetric3(Hi, -gi, &dx)) dx.setZero();
       // Ray i's error and the others' residuals at the point moved by dx.
       const double e = (li.r + li.J * dx).norm();
-      double sq = 0;
-      int m = 0;
-      for (size_t j = 0; j < n; ++j) {
-        if (j == i || !lin_[j].ok) continue;
-        sq += (lin_[j].r + lin_[j].J * dx).squaredNorm();
-        ++m;
-      }
       if (e > worst) {
+        const int m = m_all - 1;
+        const double sq = std::max(0.0, S - li.r.squaredNorm() + 2 * dx.dot(gi) + dx.dot(Hi * dx));
         worst = e;
         worst_others = m ? std::sqrt(sq / m) : 0;
         wi = i;
@@ -630,7 +759,7 @@ void FrameMatcher::RejectOutliers(Hyp* h) {
     }
     if (worst <= std::max(opt_.outlier_px, opt_.outlier_ratio * worst_others)) return;
     h->obs.erase(h->obs.begin() + static_cast<long>(wi));
-    h->residual = Refine(h->obs, &h->X, 5);
+    h->residual = Refine(h, 5);
   }
 }
 
@@ -730,6 +859,10 @@ void FrameMatcher::AllPairs(std::vector<Point3D>* out) {
       if (!used_[i]) leftover_.push_back(i);
   }
   leftover_start_[nc] = static_cast<int>(leftover_.size());
+  leftover_dir_.resize(3 * leftover_.size());
+  for (size_t k = 0; k < leftover_.size(); ++k)
+    for (int j = 0; j < 3; ++j) leftover_dir_[3 * k + j] = obs_[leftover_[k]].dir[j];
+  leftover_pass_.resize(leftover_.size() + 1);
   if (member_.size() < obs_.size()) member_.resize(obs_.size());
   for (size_t i = 0; i < obs_.size(); ++i) member_[i].clear();
   auto covered = [&](int x, int y) {
@@ -746,11 +879,27 @@ void FrameMatcher::AllPairs(std::vector<Point3D>* out) {
   for (int a = 0; a < nc; ++a)
     for (int b = a + 1; b < nc; ++b) {
       const Eigen::Vector3d w = cams_[a].centre - cams_[b].centre;
+      const int b0 = leftover_start_[b], nb = leftover_start_[b + 1] - b0;
+      if (nb == 0) continue;
       for (int ka = leftover_start_[a]; ka < leftover_start_[a + 1]; ++ka) {
         const int ia = leftover_[ka];
         const Obs& oa = obs_[ia];
         const Eigen::Vector3d m = w.cross(oa.dir);
-        for (int kb = leftover_start_[b]; kb < leftover_start_[b + 1]; ++kb) {
+        // A looser first pass of the test below over all of b's rays at once (flat
+        // arrays, no branches): only the rays it lets through are tested as before.
+        const double ax = oa.dir.x(), ay = oa.dir.y(), az = oa.dir.z();
+        const double mx = m.x(), my = m.y(), mz = m.z();
+        const double* bx = &leftover_dir_[3 * static_cast<size_t>(b0)];
+        int passed = 0;
+        for (int j = 0; j < nb; ++j) {
+          const double* u = bx + 3 * j;
+          const double bb = ax * u[0] + ay * u[1] + az * u[2], num = mx * u[0] + my * u[1] + mz * u[2];
+          const double den = 1 - bb * bb;
+          leftover_pass_[passed] = b0 + j;
+          passed += !(den < 0.999e-8 || num * num > 1.001 * lim * lim * den);
+        }
+        for (int q = 0; q < passed; ++q) {
+          const int kb = leftover_pass_[q];
           const int ib = leftover_[kb];
           const Obs& ob = obs_[ib];
           const double bb = oa.dir.dot(ob.dir), num = ob.dir.dot(m);
@@ -791,16 +940,41 @@ void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
     obs_start_[c] = static_cast<int>(obs_.size());
     if (c >= static_cast<int>(cents.size())) continue;
     const Cam& k = cams_[c];
+    const size_t first = obs_.size();
     for (const Centroid& ce : cents[c]) {
       if (!std::isfinite(ce.x) || !std::isfinite(ce.y)) continue;
       Obs o;
       o.px = Eigen::Vector2d(ce.x, ce.y);
-      const Eigen::Vector2d xn = Undistort(k.in, o.px);
-      o.dir = (k.Rt * Eigen::Vector3d(xn.x(), xn.y(), 1.0)).normalized();
+      o.dir.setZero();  // below
       o.camera = c;
       o.area = ce.area;
-      if (o.dir.allFinite()) obs_.push_back(o);
+      obs_.push_back(o);
     }
+    // Undistorted four at a time (the radtan model; the Newton iterations are
+    // independent, so four of them run interleaved), then the rays.
+    const size_t last = obs_.size();
+    if (k.in.model == LensModel::kPinholeRadtan) {
+      for (size_t i = first; i < last; i += 4) {
+        double tx[4], ty[4], x[4], y[4];
+        for (size_t l = 0; l < 4; ++l) {
+          const Eigen::Vector2d& p = obs_[std::min(i + l, last - 1)].px;
+          tx[l] = (p.x() - k.in.cx) / k.in.fx;
+          ty[l] = (p.y() - k.in.cy) / k.in.fy;
+        }
+        UndistortRadtan4(k.in.dist.data(), tx, ty, x, y);
+        for (size_t l = 0; l < 4 && i + l < last; ++l)
+          obs_[i + l].dir = (k.Rt * Eigen::Vector3d(x[l], y[l], 1.0)).normalized();
+      }
+    } else {
+      for (size_t i = first; i < last; ++i) {
+        const Eigen::Vector2d xn = Undistort(k.in, obs_[i].px);
+        obs_[i].dir = (k.Rt * Eigen::Vector3d(xn.x(), xn.y(), 1.0)).normalized();
+      }
+    }
+    size_t kept = first;
+    for (size_t i = first; i < last; ++i)
+      if (obs_[i].dir.allFinite()) obs_[kept++] = obs_[i];
+    obs_.resize(kept);
   }
   obs_start_[nc] = static_cast<int>(obs_.size());
   used_.assign(obs_.size(), 0);
@@ -811,10 +985,7 @@ void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
     std::vector<int>& start = cell_start_[c];
     std::fill(start.begin(), start.end(), 0);
     auto cell_of = [&](const Eigen::Vector2d& px) {
-      auto q = [&](double v, int n) {
-        const double f = std::floor(v / cell_px_);
-        return f < 0 ? 0 : f >= n - 1 ? n - 1 : static_cast<int>(f);
-      };
+      auto q = [&](double v, int n) { return Cell(v, n); };
       return q(px.y(), cell_h_) * cell_w_ + q(px.x(), cell_w_);
     };
     for (int i = obs_start_[c]; i < obs_start_[c + 1]; ++i) ++start[cell_of(obs_[i].px) + 1];

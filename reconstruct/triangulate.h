@@ -109,16 +109,23 @@ class FrameMatcher {
     int camera;
     double area;
   };
+  // A ray's reprojection residual and its Jacobian with respect to the point.
+  struct Lin {
+    Eigen::Vector2d r;
+    Eigen::Matrix<double, 2, 3> J;
+    bool ok;
+  };
   struct Hyp {
     Eigen::Vector3d X;
     std::vector<int> obs;  // into obs_
+    std::vector<Lin> lin;  // per ray of obs, at X (as Refine left them)
     double residual = 0;
     bool seeded = false;
   };
   bool Project(int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) const;
   int Nearest(int c, const Eigen::Vector2d& px, double gate, bool unused_only) const;
   bool Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) const;
-  double Refine(const std::vector<int>& obs, Eigen::Vector3d* X, int iterations);
+  double Refine(Hyp* h, int iterations);
   bool Solve(Hyp* h);
   void Gather(Hyp* h, bool unused_only) const;
   void RejectOutliers(Hyp* h);
@@ -136,7 +143,14 @@ class FrameMatcher {
   std::vector<int> obs_start_;
   std::vector<char> used_;
   int cell_w_ = 0, cell_h_ = 0;
-  double cell_px_ = 0;
+  double cell_px_ = 0, inv_cell_px_ = 0;
+  // The grid column (n = cell_w_) or row (n = cell_h_) of pixel coordinate v, clamped to
+  // the grid: floor(v / cell_px_) through the reciprocal (monotonic in v, so a gate's
+  // cells always hold every detection within it; exact for the power-of-two cell).
+  int Cell(double v, int n) const {
+    const double q = v * inv_cell_px_;
+    return !(q >= 0) ? 0 : q >= n - 1 ? n - 1 : static_cast<int>(q);
+  }
   std::vector<std::vector<int>> cell_start_;
   std::vector<int> grid_obs_;
   // Proposals (a pool reused across frames) and scratch space.
@@ -150,12 +164,8 @@ class FrameMatcher {
   std::vector<std::vector<int>> member_;  // per detection: proposals containing it
   std::vector<int> free_;
   std::vector<int> leftover_start_, leftover_;
-  struct Lin {
-    Eigen::Vector2d r;
-    Eigen::Matrix<double, 2, 3> J;
-    bool ok;
-  };
-  std::vector<Lin> lin_;
+  std::vector<double> leftover_dir_;  // the leftover rays' directions, x y z after another
+  std::vector<int> leftover_pass_;    // scratch of AllPairs
 };
 
 }  // namespace mocap

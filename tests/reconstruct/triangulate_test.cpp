@@ -153,8 +153,7 @@ void ExpectSamePoints(const std::vector<Point3D>& a, const std::vector<Point3D>&
   }
 }
 
-TEST(FrameMatcher, WithoutSeedsMatchesTheReference) {
-  const Rig rig = synth::MakeStudioRig();
+void ExpectMatcherWithoutSeedsIsTheReference(const Rig& rig) {
   FrameMatcher m(rig, CorrespondOptions{});
   std::vector<Point3D> got;
   for (uint32_t seed = 3; seed < 8; ++seed) {
@@ -163,6 +162,30 @@ TEST(FrameMatcher, WithoutSeedsMatchesTheReference) {
     m.Match(cents, {}, &got);
     ExpectSamePoints(ref, got, kSameAsReferenceM);
   }
+}
+
+TEST(FrameMatcher, WithoutSeedsMatchesTheReference) { ExpectMatcherWithoutSeedsIsTheReference(synth::MakeStudioRig()); }
+
+// The matcher writes the radtan projection, its Jacobian and the undistortion out; the
+// studio lens has radial terms only, so here every coefficient is set (tangential p1,
+// p2 and k3 too).
+TEST(FrameMatcher, WithoutSeedsMatchesTheReferenceThroughAFullRadtanLens) {
+  Rig rig = synth::MakeStudioRig();
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    const double s = c % 2 ? 1 : -1;
+    rig.cameras[c].intrinsics.dist = {-0.08, 0.02, s * 0.0015, -s * 0.001, -0.004};
+  }
+  ExpectMatcherWithoutSeedsIsTheReference(rig);
+}
+
+// The other lens model goes through Intrinsics' own projection and undistortion.
+TEST(FrameMatcher, WithoutSeedsMatchesTheReferenceThroughAFisheyeLens) {
+  synth::StudioOptions o;
+  o.model = LensModel::kFisheyeKB;
+  o.k1 = 0.02;
+  o.k2 = -0.005;
+  o.fx = 600;
+  ExpectMatcherWithoutSeedsIsTheReference(synth::MakeStudioRig(o));
 }
 
 TEST(FrameMatcher, SeededFindsEveryMarkerAsTheReferenceDoes) {
