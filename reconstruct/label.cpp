@@ -87,26 +87,46 @@ Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eige
   cp /= pts.size();
   ct /= tmpl.size();
   Fit best;
+  // The gate shrinks to its floor by iteration kFloorFrom; from there on, an iteration
+  // that pairs the same template markers with the same points as the one before has
+  // reached a fixed point (the same fit, the same cost in every later iteration), so the
+  // remaining iterations are skipped: the result is the one all 20 would give.
+  constexpr int kIterations = 20;
+  constexpr double kFloor = 0.05, kStart = 0.4, kShrink = 0.8;
+  std::vector<Eigen::Vector3d> a, b;
+  std::vector<int> pairs, last_pairs;
   for (int k = 0; k < 72; ++k) {
     Fit f;
     f.R = AxisRotation(2, 2 * kPi * k / 72.0);
     f.t = cp - f.R * ct;
-    for (int it = 0; it < 20; ++it) {
-      const double gate = std::max(0.05, 0.4 * std::pow(0.8, it));
-      std::vector<Eigen::Vector3d> a, b;
+    last_pairs.clear();
+    bool last_at_floor = false;
+    for (int it = 0; it < kIterations; ++it) {
+      const double shrunk = kStart * std::pow(kShrink, it);
+      const bool at_floor = shrunk <= kFloor;
+      const double gate = std::max(kFloor, shrunk);
+      a.clear();
+      b.clear();
+      pairs.clear();
       double cost = 0;
-      for (const auto& q : tmpl) {
+      for (size_t i = 0; i < tmpl.size(); ++i) {
+        const Eigen::Vector3d& q = tmpl[i];
         double d;
         const int n = Nearest(pts, f.R * q + f.t, &d);
         cost += std::min(d, 0.1) * std::min(d, 0.1);
         if (n >= 0 && d < gate) {
           a.push_back(q);
           b.push_back(pts[n]);
+          pairs.push_back(static_cast<int>(i));
+          pairs.push_back(n);
         }
       }
       f.cost = cost;
       if (a.size() < 4) break;
+      if (at_floor && last_at_floor && pairs == last_pairs) break;
       FitRigid(a, b, &f.R, &f.t);
+      std::swap(pairs, last_pairs);
+      last_at_floor = at_floor;
     }
     if (f.cost < best.cost) best = f;
   }
