@@ -87,7 +87,7 @@ Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eige
   cp /= pts.size();
   ct /= tmpl.size();
   Fit best;
-  // The gate shrinks to its floor by iteration kFloorFrom; from there on, an iteration
+  // The gate shrinks to its floor (by the eleventh iteration); from there on, an iteration
   // that pairs the same template markers with the same points as the one before has
   // reached a fixed point (the same fit, the same cost in every later iteration), so the
   // remaining iterations are skipped: the result is the one all 20 would give.
@@ -310,6 +310,13 @@ std::vector<int> Assign(const std::vector<Eigen::Vector3d>& a, const std::vector
     used[x.j] = 1;
   }
   return match;
+}
+
+// Whether two tracks have a sample in the same frame (then they are not one marker).
+bool Overlap(const Track& a, const Track& b) {
+  for (int f = std::max(a.start, b.start); f < std::min(a.end(), b.end()); ++f)
+    if (a.has(f) && b.has(f)) return true;
+  return false;
 }
 
 // Carries labels forward from frame `from`: a track starting later, while no track
@@ -1131,9 +1138,7 @@ int StructureLabeller::Resume(std::vector<Track>* tracks_in, int num_frames) con
       // nearly as near it.
       const int l = missing[best];
       bool clear = true;
-      for (int h : of_label[l])
-        for (int g = std::max(T.start, tracks[h].start); g < std::min(T.end(), tracks[h].end()) && clear; ++g)
-          if (T.has(g) && tracks[h].has(g)) clear = false;
+      for (int h : of_label[l]) clear = clear && !Overlap(T, tracks[h]);
       for (int o : starting[f])
         if (o != i && tracks[o].has(f) && (pred[best] - tracks[o].pos[0]).norm() < kRunnerUp * d1) clear = false;
       if (!clear) continue;
@@ -1187,9 +1192,7 @@ int StructureLabeller::Reacquire(std::vector<Track>* tracks_in, int num_frames) 
     for (const M& r : ms)
       if (r.track == m.track && r.l != m.l && r.d < kRunnerUp * m.d) clear = false;
     // The label must be free over the whole track.
-    for (int h : of_label[m.l])
-      for (int f = std::max(T.start, tracks[h].start); f < std::min(T.end(), tracks[h].end()) && clear; ++f)
-        if (T.has(f) && tracks[h].has(f)) clear = false;
+    for (int h : of_label[m.l]) clear = clear && !Overlap(T, tracks[h]);
     if (!clear) continue;
     T.label = m.l;
     of_label[m.l].push_back(m.track);
@@ -1331,8 +1334,8 @@ MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, do
     // From the structure, a neighbour's motion is not trusted (the markers the window
     // did not see are the ones hardest to follow).
     s.relabelled_tracks += Propagate(&tracks, num_frames, prop_from, ref, same_segment, nl, o.gate, !s.structure);
-    if (s.structure) s.relabelled_tracks += sl->Resume(&tracks, num_frames);
     if (s.structure) {
+      s.relabelled_tracks += sl->Resume(&tracks, num_frames);
       // The structure window need not open the take: labels are carried backwards too,
       // over the tracks reversed in time.
       std::vector<Track> rev(tracks.size());

@@ -12,6 +12,7 @@
 #include "core/rotation.h"
 #include "data-synth/performer.h"
 #include "reconstruct/label.h"
+#include "reconstruct/label_test_util.h"
 
 namespace mocap {
 namespace {
@@ -57,38 +58,11 @@ Motion ArbitraryMotion(const Skeleton& skel, double seconds, uint32_t seed) {
   return m;
 }
 
-// One track per run of samples of each marker, in shuffled order; `truth[i]` is the
+// One track per run of samples of each marker, shuffled by `seed`; `truth[i]` is the
 // marker track i follows.
 std::vector<Track> TracksOf(const MarkerTrajectories& mt, uint32_t seed, std::vector<int>* truth) {
-  std::vector<Track> out;
-  truth->clear();
-  for (int k = 0; k < mt.num_markers(); ++k) {
-    Track t;
-    for (int f = 0; f <= mt.num_frames; ++f) {
-      const bool v = f < mt.num_frames && mt.valid(f, k);
-      if (v) {
-        if (t.pos.empty()) t.start = f;
-        t.pos.push_back(mt.at(f, k));
-        t.residual.push_back(1e-4f);
-        t.cameras.push_back(3);
-      } else if (!t.pos.empty()) {
-        out.push_back(t);
-        truth->push_back(k);
-        t = Track{};
-      }
-    }
-  }
-  std::vector<size_t> order(out.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::shuffle(order.begin(), order.end(), std::mt19937(seed));
-  std::vector<Track> shuffled;
-  std::vector<int> st;
-  for (size_t i : order) {
-    shuffled.push_back(out[i]);
-    st.push_back((*truth)[i]);
-  }
-  *truth = st;
-  return shuffled;
+  std::mt19937 rng(seed);
+  return testing::TracksOf(mt, &rng, truth);
 }
 
 struct LabelCount {
@@ -174,12 +148,7 @@ TEST(LabelFromStructure, LabelsReturnAfterOcclusions) {
     SCOPED_TRACE(seed);
     MarkerTrajectories mt = synth::MarkerTrajectoriesOf(skel, ms, ArbitraryMotion(skel, kSeconds, 10 + seed));
     std::mt19937 rng(seed);
-    std::uniform_int_distribution<int> at(static_cast<int>(kFps), mt.num_frames - 50), len(10, 40);
-    for (int k = 0; k < mt.num_markers(); ++k)
-      for (int g = 0; g < 1 + k % 2; ++g) {
-        const int f0 = at(rng), n = len(rng);
-        for (int f = f0; f < f0 + n && f < mt.num_frames; ++f) mt.at(f, k) = MissingPoint();
-      }
+    testing::HideMarkers(&mt, static_cast<int>(kFps), &rng);
     std::vector<int> truth;
     std::vector<Track> tracks = TracksOf(mt, seed, &truth);
     LabelSummary s;

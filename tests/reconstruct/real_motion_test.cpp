@@ -15,6 +15,7 @@
 #include "formats/c3d.h"
 #include "reconstruct/label.h"
 #include "reconstruct/label_eval.h"
+#include "reconstruct/label_test_util.h"
 #include "reconstruct/reconstruct.h"
 #include "retarget/subject.h"
 #include "test_util.h"
@@ -172,40 +173,12 @@ TEST(RealMotion, Cmu85_02OcclusionsLabelledWithTheSubject) {
     SCOPED_TRACE(seed);
     MarkerTrajectories mt = truth;
     std::mt19937 rng(seed);
-    std::uniform_int_distribution<int> at(static_cast<int>(mt.fps), mt.num_frames - 50), len(10, 40);
-    for (int k = 0; k < mt.num_markers(); ++k)
-      for (int g = 0; g < 1 + k % 2; ++g) {
-        const int f0 = at(rng), n = len(rng);
-        for (int f = f0; f < f0 + n && f < mt.num_frames; ++f) mt.at(f, k) = MissingPoint();
-      }
-    // One track per run of samples, in random order; truth[i]: the marker-set index.
-    std::vector<Track> tracks;
-    std::vector<int> marker;
-    for (int k = 0; k < mt.num_markers(); ++k) {
-      const int l = subject.markerset.Find(mt.labels[k]);
-      Track t;
-      for (int f = 0; f <= mt.num_frames; ++f) {
-        if (f < mt.num_frames && mt.valid(f, k)) {
-          if (t.pos.empty()) t.start = f;
-          t.pos.push_back(mt.at(f, k));
-          t.residual.push_back(1e-4f);
-          t.cameras.push_back(3);
-        } else if (!t.pos.empty()) {
-          tracks.push_back(t);
-          marker.push_back(l);
-          t = Track{};
-        }
-      }
-    }
-    std::vector<size_t> order(tracks.size());
-    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-    std::shuffle(order.begin(), order.end(), rng);
-    std::vector<Track> shuffled;
+    testing::HideMarkers(&mt, static_cast<int>(mt.fps), &rng);
+    // The tracks in random order; truth_label[i]: the marker-set index track i follows.
+    std::vector<int> column;
+    std::vector<Track> shuffled = testing::TracksOf(mt, &rng, &column);
     std::vector<int> truth_label;
-    for (size_t i : order) {
-      shuffled.push_back(tracks[i]);
-      truth_label.push_back(marker[i]);
-    }
+    for (int k : column) truth_label.push_back(subject.markerset.Find(mt.labels[k]));
     LabelSummary ls;
     LabelTracks(&shuffled, mt.num_frames, mt.fps, subject.markerset, subject.skeleton, LabelOptions{}, &ls);
     long samples = 0, correct = 0;
