@@ -4,9 +4,11 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <functional>
 #include <limits>
 #include <memory>
+#include <unordered_map>
 
 #include "core/rotation.h"
 
@@ -65,19 +67,50 @@ struct Fit {
   double cost = std::numeric_limits<double>::infinity();
 };
 
-int Nearest(const std::vector<Eigen::Vector3d>& pts, const Eigen::Vector3d& q, double* d) {
-  int best = -1;
-  double bd = std::numeric_limits<double>::infinity();
-  for (size_t i = 0; i < pts.size(); ++i) {
-    const double x = (pts[i] - q).squaredNorm();
-    if (x < bd) {
-      bd = x;
-      best = static_cast<int>(i);
+// The frame's points sorted along the axis they spread most on, for nearest-point
+// queries bounded by a radius.
+class SortedPoints {
+ public:
+  explicit SortedPoints(const std::vector<Eigen::Vector3d>& pts) : pts_(pts) {
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+    for (const auto& p : pts) {
+      if (!p.allFinite()) continue;
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
     }
+    for (size_t i = 0; i < pts.size(); ++i)
+      if (pts[i].allFinite()) order_.push_back(static_cast<int>(i));  // NaN is never nearest
+    if (!order_.empty()) (hi - lo).maxCoeff(&axis_);
+    std::sort(order_.begin(), order_.end(), [&](int a, int b) {
+      return pts[a][axis_] < pts[b][axis_] || (pts[a][axis_] == pts[b][axis_] && a < b);
+    });
+    for (int i : order_) key_.push_back(pts[i][axis_]);
   }
-  *d = std::sqrt(bd);
-  return best;
-}
+  // The nearest point closer than r to q (the lowest index among equally near ones, as a
+  // scan in index order finds), or -1; *d its distance, or r when there is none.
+  int Nearest(const Eigen::Vector3d& q, double r, double* d) const {
+    const double c = q[axis_], w = r + 1e-9;  // the window a hair wider than r, against rounding
+    double bd = r * r;
+    int best = -1;
+    for (size_t j = std::lower_bound(key_.begin(), key_.end(), c - w) - key_.begin();
+         j < key_.size() && key_[j] <= c + w; ++j) {
+      const int i = order_[j];
+      const double x = (pts_[i] - q).squaredNorm();
+      if (x < bd || (x == bd && best >= 0 && i < best)) {
+        bd = x;
+        best = i;
+      }
+    }
+    *d = best >= 0 ? std::sqrt(bd) : r;
+    return best;
+  }
+
+ private:
+  const std::vector<Eigen::Vector3d>& pts_;
+  int axis_ = 0;
+  std::vector<int> order_;
+  std::vector<double> key_;
+};
 
 // Heading search then ICP of the template onto the frame's points.
 Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eigen::Vector3d>& pts) {
@@ -91,11 +124,25 @@ Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eige
   // that pairs the same template markers with the same points as the one before has
   // reached a fixed point (the same fit, the same cost in every later iteration), so the
   // remaining iterations are skipped: the result is the one all 20 would give.
-  constexpr int kIterations = 20;
-  constexpr double kFloor = 0.05, kStart = 0.4, kShrink = 0.8;
+  //
+  // Headings that fall into the same basin meet: two that pair the same template markers
+  // with the same points at the same iteration fit the same pose there, so they go on
+  // alike and end with the same fit. Each (iteration, pairs) state is remembered with the
+  // heading that passed through it, and a later heading that reaches one takes that
+  // heading's fit. (Not at the last iteration: its cost is scored at the pose before.)
+  constexpr int kIterations = 20, kHeadings = 72;
+  constexpr double kFloor = 0.05, kStart = 0.4, kShrink = 0.8, kCap = 0.1;
+  const SortedPoints sorted(pts);
   std::vector<Eigen::Vector3d> a, b;
   std::vector<int> pairs, last_pairs;
-  for (int k = 0; k < 72; ++k) {
+  struct State {
+    int it, heading;
+    std::vector<int> pairs;
+  };
+  std::vector<State> states;
+  std::unordered_map<uint64_t, int> state_of;  // hash of (iteration, pairs) -> states index
+  std::vector<Fit> fits(kHeadings);
+  for (int k = 0; k < kHeadings; ++k) {
     Fit f;
     f.R = AxisRotation(2, 2 * kPi * k / 72.0);
     f.t = cp - f.R * ct;
@@ -111,9 +158,11 @@ Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eige
       double cost = 0;
       for (size_t i = 0; i < tmpl.size(); ++i) {
         const Eigen::Vector3d& q = tmpl[i];
+        // Only a point nearer than the gate is paired, and a distance is scored up to
+        // kCap: the nearest point within the larger of the two settles both.
         double d;
-        const int n = Nearest(pts, f.R * q + f.t, &d);
-        cost += std::min(d, 0.1) * std::min(d, 0.1);
+        const int n = sorted.Nearest(f.R * q + f.t, std::max(gate, kCap), &d);
+        cost += std::min(d, kCap) * std::min(d, kCap);
         if (n >= 0 && d < gate) {
           a.push_back(q);
           b.push_back(pts[n]);
@@ -124,10 +173,22 @@ Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eige
       f.cost = cost;
       if (a.size() < 4) break;
       if (at_floor && last_at_floor && pairs == last_pairs) break;
+      if (it + 1 < kIterations) {
+        uint64_t h = 1469598103934665603ull ^ static_cast<uint64_t>(it);
+        for (int v : pairs) h = (h ^ static_cast<uint32_t>(v)) * 1099511628211ull;
+        const auto [at, inserted] = state_of.try_emplace(h, static_cast<int>(states.size()));
+        if (inserted) {
+          states.push_back({it, k, pairs});
+        } else if (const State& st = states[at->second]; st.it == it && st.pairs == pairs) {
+          f = fits[st.heading];
+          break;
+        }
+      }
       FitRigid(a, b, &f.R, &f.t);
       std::swap(pairs, last_pairs);
       last_at_floor = at_floor;
     }
+    fits[k] = f;
     if (f.cost < best.cost) best = f;
   }
   return best;
