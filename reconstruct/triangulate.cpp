@@ -471,10 +471,11 @@ inline bool ProjectWithJacobian(const Intrinsics& in, const Eigen::Matrix3d& R, 
   return true;
 }
 
-// Undistort (below) of four normalized points (tx, ty) of a radtan lens at once, each
-// with exactly the scalar iteration: the lanes run in lockstep, a lane that has
-// converged (or met a singular Jacobian) is left as it is, so the four dependency
-// chains interleave instead of running one after the other.
+// The undistortion of four normalized points (tx, ty) of a radtan lens at once:
+// Undistort's iteration (below) with the distortion and its Jacobian written out in one
+// pass, no pixel scaling. The lanes run in lockstep, a lane that has converged (or met a
+// singular Jacobian) is left as it is, so the four dependency chains interleave instead
+// of running one after the other.
 void UndistortRadtan4(const double* k, const double* tx, const double* ty, double* x, double* y) {
   bool active[4];
   for (int l = 0; l < 4; ++l) {
@@ -506,31 +507,10 @@ void UndistortRadtan4(const double* k, const double* tx, const double* ty, doubl
 }
 
 // Intrinsics::Undistort's Newton iteration, started one fixed-point step closer
-// (x = target - (distort(x) - x)), which saves an iteration or two on a mild lens. The
-// radtan model is written out (distortion and Jacobian in one pass, no pixel scaling).
+// (x = target - (distort(x) - x)), which saves an iteration or two on a mild lens; for
+// the lens models other than radtan, which UndistortRadtan4 writes out.
 Eigen::Vector2d Undistort(const Intrinsics& in, const Eigen::Vector2d& px) {
   const Eigen::Vector2d target((px.x() - in.cx) / in.fx, (px.y() - in.cy) / in.fy);
-  if (in.model == LensModel::kPinholeRadtan) {
-    const double* k = in.dist.data();
-    const double tx = target.x(), ty = target.y();
-    double xd, yd, r2, radial;
-    RadtanDistort(k, tx, ty, &xd, &yd, &r2, &radial);
-    double x = 2 * tx - xd, y = 2 * ty - yd;
-    if (!std::isfinite(x) || !std::isfinite(y)) x = tx, y = ty;
-    for (int it = 0; it < 20; ++it) {
-      RadtanDistort(k, x, y, &xd, &yd, &r2, &radial);
-      const double ex = xd - tx, ey = yd - ty;
-      if (ex * ex + ey * ey < 1e-24) break;
-      double a, b, d;
-      RadtanJacobian(k, x, y, r2, radial, &a, &b, &d);
-      const double det = a * d - b * b;
-      if (std::abs(det) < 1e-12) break;
-      const double id = 1.0 / det;
-      x -= (d * ex - b * ey) * id;
-      y -= (a * ey - b * ex) * id;
-    }
-    return Eigen::Vector2d(x, y);
-  }
   double xd, yd;
   in.Distort(target.x(), target.y(), &xd, &yd);
   Eigen::Vector2d xn(2 * target.x() - xd, 2 * target.y() - yd);
