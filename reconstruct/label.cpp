@@ -73,13 +73,12 @@ class SortedPoints {
  public:
   explicit SortedPoints(const std::vector<Eigen::Vector3d>& pts) : pts_(pts) {
     Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-    for (const auto& p : pts) {
-      if (!p.allFinite()) continue;
-      lo = lo.cwiseMin(p);
-      hi = hi.cwiseMax(p);
+    for (size_t i = 0; i < pts.size(); ++i) {
+      if (!pts[i].allFinite()) continue;  // NaN is never nearest
+      order_.push_back(static_cast<int>(i));
+      lo = lo.cwiseMin(pts[i]);
+      hi = hi.cwiseMax(pts[i]);
     }
-    for (size_t i = 0; i < pts.size(); ++i)
-      if (pts[i].allFinite()) order_.push_back(static_cast<int>(i));  // NaN is never nearest
     if (!order_.empty()) (hi - lo).maxCoeff(&axis_);
     std::sort(order_.begin(), order_.end(), [&](int a, int b) {
       return pts[a][axis_] < pts[b][axis_] || (pts[a][axis_] == pts[b][axis_] && a < b);
@@ -144,7 +143,7 @@ Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eige
   std::vector<Fit> fits(kHeadings);
   for (int k = 0; k < kHeadings; ++k) {
     Fit f;
-    f.R = AxisRotation(2, 2 * kPi * k / 72.0);
+    f.R = AxisRotation(2, 2 * kPi * k / kHeadings);
     f.t = cp - f.R * ct;
     last_pairs.clear();
     bool last_at_floor = false;
