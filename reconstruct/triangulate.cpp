@@ -797,19 +797,78 @@ Point3D FrameMatcher::MakePoint(const Hyp& h) const {
   return p;
 }
 
+// The shared-image test over every accepted point of the frame: MarkSharedRays (as
+// CorrespondFrame runs it) with the same outcome, but each projection of a point into a
+// camera it has no ray in looks up the detections near it in that camera's grid, rather
+// than every ray of the camera being tested against every such projection. A ray is
+// marked when some projection falls within its blob's radius; the order the pairs are
+// met in does not change which rays are marked.
+bool FrameMatcher::MarkShared() {
+  const int n = static_cast<int>(accepted_.size());
+  const int nc = std::min(static_cast<int>(cams_.size()), 64);
+  auto hyp = [&](int i) -> const Hyp& { return pool_[accepted_[i]]; };
+  const double lim = opt_.shared_px;
+  // Per detection, the ray (numbered point after point) it is, or -1; per camera, the
+  // largest squared radius of those rays' blobs (the gate of the grid look-up).
+  shared_ray_.assign(obs_.size(), -1);
+  shared_gate2_.assign(static_cast<size_t>(nc), 0.0);
+  shared_has_.assign(static_cast<size_t>(n), 0);
+  shared_point_.clear();
+  int total = 0;
+  for (int i = 0; i < n; ++i) {
+    for (int x : hyp(i).obs) {
+      shared_point_.push_back(i);
+      const Obs& o = obs_[x];
+      if (o.camera < nc) {
+        shared_has_[i] |= 1ull << o.camera;
+        shared_ray_[x] = total;
+        const double r2 = std::max(lim * lim, o.area > 0 ? o.area / M_PI : 0.0);
+        shared_gate2_[o.camera] = std::max(shared_gate2_[o.camera], r2);
+      }
+      ++total;
+    }
+  }
+  shared_.assign(static_cast<size_t>(total), 0);
+  if (!(lim > 0) || n < 2) return false;
+  bool any = false;
+  for (int c = 0; c < nc; ++c) {
+    if (!(shared_gate2_[c] > 0)) continue;  // no ray in this camera
+    const double gate = std::sqrt(shared_gate2_[c]);
+    const std::vector<int>& start = cell_start_[c];
+    for (int j = 0; j < n; ++j) {
+      if (shared_has_[j] >> c & 1u) continue;
+      const Hyp& hj = hyp(j);
+      Eigen::Vector2d pj;
+      if (!Project(c, hj.X, &pj) || !pj.allFinite()) continue;
+      const int x0 = Cell(pj.x() - gate, cell_w_), x1 = Cell(pj.x() + gate, cell_w_);
+      const int y0 = Cell(pj.y() - gate, cell_h_), y1 = Cell(pj.y() + gate, cell_h_);
+      for (int y = y0; y <= y1; ++y)
+        for (int k = start[y * cell_w_ + x0], e = start[y * cell_w_ + x1 + 1]; k < e; ++k) {
+          const int x = grid_obs_[k];
+          const int r = shared_ray_[x];
+          if (r < 0 || shared_[r]) continue;
+          const Obs& o = obs_[x];
+          const double r2 = std::max(lim * lim, o.area > 0 ? o.area / M_PI : 0.0);
+          if ((pj - o.px).squaredNorm() >= r2) continue;
+          // The point i this ray belongs to: the one whose rays' numbers span r.
+          const int i = shared_point_[r];
+          const Hyp& hi = hyp(i);
+          const size_t ri = hi.obs.size(), rj = hj.obs.size();
+          const bool better = rj != ri ? rj > ri : hj.residual != hi.residual ? hj.residual < hi.residual : j < i;
+          if (!better && (hj.X - hi.X).squaredNorm() < opt_.max_ray_distance * opt_.max_ray_distance) continue;
+          shared_[r] = 1;
+          any = true;
+        }
+    }
+  }
+  return any;
+}
+
 // The shared-image test over every accepted point of the frame (as CorrespondFrame).
 void FrameMatcher::DropSharedRays(std::vector<Point3D>* out) {
   const int n = static_cast<int>(accepted_.size());
   auto hyp = [&](int i) -> Hyp& { return pool_[accepted_[i]]; };
-  if (!MarkSharedRays(
-          n, static_cast<int>(cams_.size()), opt_.shared_px, opt_.max_ray_distance,
-          [&](int i) { return hyp(i).X; },
-          [&](int i) { return static_cast<int>(hyp(i).obs.size()); }, [&](int i) { return hyp(i).residual; },
-          [&](int i, int k) { return obs_[hyp(i).obs[k]].camera; }, [&](int i, int k) { return obs_[hyp(i).obs[k]].px; },
-          [&](int i, int k) { return obs_[hyp(i).obs[k]].area; },
-          [&](int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) { return Project(c, X, px); }, &shared_proj_,
-          &shared_has_, &shared_))
-    return;
+  if (!MarkShared()) return;
   size_t kept = 0;
   for (int i = 0, r = 0; i < n; ++i) {
     Hyp& h = hyp(i);

@@ -133,6 +133,7 @@ class FrameMatcher {
   Point3D MakePoint(const Hyp& h) const;
   void Select(size_t first, std::vector<Point3D>* out);
   void AllPairs(std::vector<Point3D>* out);
+  bool MarkShared();
   void DropSharedRays(std::vector<Point3D>* out);
 
   CorrespondOptions opt_;
@@ -158,9 +159,12 @@ class FrameMatcher {
   size_t hyps_ = 0;
   std::vector<size_t> order_;
   std::vector<size_t> accepted_;          // per output point: its proposal
-  std::vector<Eigen::Vector2d> shared_proj_;  // scratch of DropSharedRays
+  // Scratch of MarkShared: per accepted point, its cameras (bit c); per detection, its
+  // ray's number or -1; per ray, its point; per camera, the largest squared blob radius.
   std::vector<uint64_t> shared_has_;
-  std::vector<char> shared_;
+  std::vector<int> shared_ray_, shared_point_;
+  std::vector<double> shared_gate2_;
+  std::vector<char> shared_;  // per ray: its detection is another point's image too
   std::vector<std::vector<int>> member_;  // per detection: proposals containing it
   std::vector<int> free_;
   std::vector<int> leftover_start_, leftover_;
