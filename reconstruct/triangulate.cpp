@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "core/error.h"
@@ -543,6 +544,11 @@ FrameMatcher::FrameMatcher(const Rig& rig, const CorrespondOptions& opt) : opt_(
     k.t = cam.pose.tvec;
     k.centre = -(k.Rt * k.t);
     k.in = cam.intrinsics;
+    const Intrinsics& in = cam.intrinsics;
+    const double par[kParams] = {k.R(0, 0), k.R(0, 1), k.R(0, 2), k.R(1, 0), k.R(1, 1), k.R(1, 2), k.R(2, 0),
+                                 k.R(2, 1), k.R(2, 2), k.t.x(), k.t.y(), k.t.z(), in.fx, in.fy, in.cx, in.cy,
+                                 in.dist[0], in.dist[1], in.dist[2], in.dist[3], in.dist[4]};
+    cam_par_.insert(cam_par_.end(), par, par + kParams);
     max_w = std::max(max_w, cam.intrinsics.width);
     max_h = std::max(max_h, cam.intrinsics.height);
   }
@@ -596,8 +602,16 @@ bool FrameMatcher::Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) 
 // RefinePoint with the prepared cameras, of h's point from h's rays; h->lin is left
 // holding each ray's residual at the returned point and its Jacobian there (after a
 // converged step: at the point one step before, under 1e-9 m away). The normal
-// equations are accumulated in their upper triangle.
+// equations are accumulated in their upper triangle. Rays all through radtan lenses
+// (the usual case) go four at a time (RefineRadtan); this is the general path.
 double FrameMatcher::Refine(Hyp* h, int iterations) {
+  bool radtan = true;
+  for (int x : h->obs) radtan = radtan && cams_[obs_[x].camera].in.model == LensModel::kPinholeRadtan;
+  if (radtan) return RefineRadtan(h, iterations);
+  return RefineAny(h, iterations);
+}
+
+double FrameMatcher::RefineAny(Hyp* h, int iterations) {
   double rms = 0;
   const size_t nobs = h->obs.size();
   h->lin.resize(nobs);
@@ -651,6 +665,120 @@ double FrameMatcher::Refine(Hyp* h, int iterations) {
         sq += l.r.squaredNorm();
       }
       rms = std::sqrt(sq / n);
+      break;
+    }
+    prev_step = step;
+  }
+  return rms;
+}
+
+namespace {
+
+// Two doubles, one per ray (an SSE2 register): GCC's vector extension.
+using V2 = double __attribute__((vector_size(16)));
+using M2 = long long __attribute__((vector_size(16)));
+inline V2 Load2(const double* p) {
+  V2 v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void Store2(double* p, V2 v) { std::memcpy(p, &v, sizeof v); }
+inline V2 Splat(double x) { return V2{x, x}; }
+inline V2 Keep(M2 m, V2 v) { return reinterpret_cast<V2>(reinterpret_cast<M2>(v) & m); }
+inline double Sum(V2 v) { return v[0] + v[1]; }
+
+}  // namespace
+
+// Refine for rays all through radtan lenses: the projection, its Jacobian and the
+// residual of two rays at a time, each pair of lanes loaded from the two cameras'
+// parameters (cam_par_, kParams per camera). Each ray's residual and Jacobian come out
+// as RefineAny's (the same expressions, ray by ray); only the normal equations' sums
+// are taken in another order.
+double FrameMatcher::RefineRadtan(Hyp* h, int iterations) {
+  const size_t n = h->obs.size();
+  h->lin.resize(n);
+  Lin pad;  // the second lane of an odd last pair
+  Eigen::Vector3d& X = h->X;
+  double rms = 0, prev_step = 0;
+  int m = 0;
+  for (int it = 0; it <= iterations; ++it) {
+    const V2 X0 = Splat(X.x()), X1 = Splat(X.y()), X2 = Splat(X.z());
+    V2 a00{}, a01{}, a02{}, a11{}, a12{}, a22{}, b0{}, b1{}, b2{}, asq{}, acnt{};
+    for (size_t q = 0; q < n; q += 2) {
+      const bool two = q + 1 < n;
+      const Obs& oa = obs_[h->obs[q]];
+      const Obs& ob = obs_[h->obs[two ? q + 1 : q]];
+      const double* A = &cam_par_[static_cast<size_t>(oa.camera) * kParams];
+      const double* B = &cam_par_[static_cast<size_t>(ob.camera) * kParams];
+      auto in = [&](size_t j) { return V2{A[j], B[j]}; };
+      const V2 R00 = in(0), R01 = in(1), R02 = in(2), R10 = in(3), R11 = in(4), R12 = in(5), R20 = in(6),
+               R21 = in(7), R22 = in(8);
+      const V2 pcx = R00 * X0 + R01 * X1 + R02 * X2 + in(9);
+      const V2 pcy = R10 * X0 + R11 * X1 + R12 * X2 + in(10);
+      const V2 pcz = R20 * X0 + R21 * X1 + R22 * X2 + in(11);
+      const M2 ok = (pcz > Splat(1e-12)) & M2{-1, two ? -1 : 0};
+      const V2 fx = in(12), fy = in(13), cx = in(14), cy = in(15);
+      const V2 k0 = in(16), k1 = in(17), k2 = in(18), k3 = in(19), k4 = in(20);
+      const V2 iz = Splat(1.0) / pcz;
+      const V2 x = pcx * iz, y = pcy * iz;
+      // RadtanDistort and RadtanJacobian.
+      const V2 r2 = x * x + y * y;
+      const V2 radial = Splat(1.0) + r2 * (k0 + r2 * (k1 + r2 * k4));
+      const V2 xy2 = Splat(2.0) * x * y;
+      const V2 xd = x * radial + k2 * xy2 + k3 * (r2 + Splat(2.0) * x * x);
+      const V2 yd = y * radial + k2 * (r2 + Splat(2.0) * y * y) + k3 * xy2;
+      const V2 dr = k0 + r2 * (Splat(2.0) * k1 + Splat(3.0) * r2 * k4);
+      const V2 a = radial + Splat(2.0) * x * x * dr + Splat(2.0) * k2 * y + Splat(6.0) * k3 * x;
+      const V2 b = Splat(2.0) * x * y * dr + Splat(2.0) * k2 * x + Splat(2.0) * k3 * y;
+      const V2 d = radial + Splat(2.0) * y * y * dr + Splat(6.0) * k2 * y + Splat(2.0) * k3 * x;
+      const V2 rx = Keep(ok, (fx * xd + cx) - V2{oa.px.x(), ob.px.x()});
+      const V2 ry = Keep(ok, (fy * yd + cy) - V2{oa.px.y(), ob.px.y()});
+      const V2 fa = fx * a * iz, fb = fx * b * iz, gb = fy * b * iz, gd = fy * d * iz;
+      const V2 u0 = R00 - x * R20, v0 = R10 - y * R20;
+      const V2 u1 = R01 - x * R21, v1 = R11 - y * R21;
+      const V2 u2 = R02 - x * R22, v2 = R12 - y * R22;
+      const V2 j00 = Keep(ok, fa * u0 + fb * v0), j10 = Keep(ok, gb * u0 + gd * v0);
+      const V2 j01 = Keep(ok, fa * u1 + fb * v1), j11 = Keep(ok, gb * u1 + gd * v1);
+      const V2 j02 = Keep(ok, fa * u2 + fb * v2), j12 = Keep(ok, gb * u2 + gd * v2);
+      Lin* l[2] = {&h->lin[q], two ? &h->lin[q + 1] : &pad};
+      for (int e = 0; e < 2; ++e) {
+        l[e]->J << j00[e], j01[e], j02[e], j10[e], j11[e], j12[e];
+        l[e]->r = Eigen::Vector2d(rx[e], ry[e]);
+        l[e]->ok = ok[e] != 0;
+      }
+      a00 += j00 * j00 + j10 * j10;
+      a01 += j00 * j01 + j10 * j11;
+      a02 += j00 * j02 + j10 * j12;
+      a11 += j01 * j01 + j11 * j11;
+      a12 += j01 * j02 + j11 * j12;
+      a22 += j02 * j02 + j12 * j12;
+      b0 += j00 * rx + j10 * ry;
+      b1 += j01 * rx + j11 * ry;
+      b2 += j02 * rx + j12 * ry;
+      asq += rx * rx + ry * ry;
+      acnt += Keep(ok, Splat(1.0));
+    }
+    m = static_cast<int>(Sum(acnt));
+    double sq = Sum(asq);
+    rms = m ? std::sqrt(sq / m) : 0;
+    if (it == iterations || m < 2) break;
+    Eigen::Matrix3d H;
+    const double h01 = Sum(a01), h02 = Sum(a02), h12 = Sum(a12);
+    H << Sum(a00), h01, h02, h01, Sum(a11), h12, h02, h12, Sum(a22);
+    Eigen::Vector3d dx;
+    if (!SolveSymmetric3(H, Eigen::Vector3d(-Sum(b0), -Sum(b1), -Sum(b2)), &dx)) break;
+    X += dx;
+    const double step = dx.norm();
+    // Converged (as RefineAny): the residuals follow from the last pass to first order.
+    if (step < kStepM || (it > 0 && step < 0.5 * prev_step && step * step < kRemainingM * (prev_step - step))) {
+      sq = 0;
+      for (size_t i = 0; i < n; ++i) {
+        Lin& l = h->lin[i];
+        if (!l.ok) continue;
+        l.r.noalias() += l.J * dx;
+        sq += l.r.squaredNorm();
+      }
+      rms = std::sqrt(sq / m);
       break;
     }
     prev_step = step;

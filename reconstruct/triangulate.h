@@ -126,6 +126,8 @@ class FrameMatcher {
   int Nearest(int c, const Eigen::Vector2d& px, double gate, bool unused_only) const;
   bool Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) const;
   double Refine(Hyp* h, int iterations);
+  double RefineAny(Hyp* h, int iterations);
+  double RefineRadtan(Hyp* h, int iterations);
   bool Solve(Hyp* h);
   void Gather(Hyp* h, bool unused_only) const;
   void RejectOutliers(Hyp* h);
@@ -138,6 +140,10 @@ class FrameMatcher {
 
   CorrespondOptions opt_;
   std::vector<Cam> cams_;
+  // Per camera, R (row after row), t, fx fy cx cy and the radtan k1 k2 p1 p2 k3, which
+  // RefineRadtan loads two cameras at a time.
+  static constexpr size_t kParams = 21;
+  std::vector<double> cam_par_;
   // The frame's detections, camera after camera (obs_start_[c] .. obs_start_[c + 1]), and
   // each camera's grid: cell k holds grid_obs_[cell_start_[c][k] .. cell_start_[c][k + 1]].
   std::vector<Obs> obs_;
