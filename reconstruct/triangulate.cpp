@@ -472,16 +472,16 @@ inline bool ProjectWithJacobian(const Intrinsics& in, const Eigen::Matrix3d& R, 
   return true;
 }
 
-// The undistortion of four normalized points (tx, ty) of a radtan lens at once:
-// Undistort's iteration (below) with the distortion and its Jacobian written out in one
-// pass, no pixel scaling. The lanes run in lockstep, a lane that has converged (or met a
+// The undistortion of four normalized points (tx, ty), lane l through the radtan lens of
+// coefficients k[l], at once: Undistort's iteration (below) with the distortion and its
+// Jacobian written out in one pass, no pixel scaling. The lanes run in lockstep, a lane that has converged (or met a
 // singular Jacobian) is left as it is, so the four dependency chains interleave instead
 // of running one after the other.
-void UndistortRadtan4(const double* k, const double* tx, const double* ty, double* x, double* y) {
+void UndistortRadtan4(const double* const* k, const double* tx, const double* ty, double* x, double* y) {
   bool active[4];
   for (int l = 0; l < 4; ++l) {
     double xd, yd, r2, radial;
-    RadtanDistort(k, tx[l], ty[l], &xd, &yd, &r2, &radial);
+    RadtanDistort(k[l], tx[l], ty[l], &xd, &yd, &r2, &radial);
     x[l] = 2 * tx[l] - xd;
     y[l] = 2 * ty[l] - yd;
     if (!std::isfinite(x[l]) || !std::isfinite(y[l])) x[l] = tx[l], y[l] = ty[l];
@@ -491,9 +491,9 @@ void UndistortRadtan4(const double* k, const double* tx, const double* ty, doubl
     bool any = false;
     for (int l = 0; l < 4; ++l) {
       double xd, yd, r2, radial, a, b, d;
-      RadtanDistort(k, x[l], y[l], &xd, &yd, &r2, &radial);
+      RadtanDistort(k[l], x[l], y[l], &xd, &yd, &r2, &radial);
       const double ex = xd - tx[l], ey = yd - ty[l];
-      RadtanJacobian(k, x[l], y[l], r2, radial, &a, &b, &d);
+      RadtanJacobian(k[l], x[l], y[l], r2, radial, &a, &b, &d);
       const double det = a * d - b * b;
       const bool step = active[l] && !(ex * ex + ey * ey < 1e-24) && !(std::abs(det) < 1e-12);
       const double id = 1.0 / det;
@@ -586,7 +586,52 @@ inline int FrameMatcher::Nearest(int c, const Eigen::Vector2d& px, double gate, 
   return best;
 }
 
-bool FrameMatcher::Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) const {
+// The rays (Obs::dir) of the detections idx[0..n) that have none yet: those through
+// radtan lenses undistorted four at a time (UndistortRadtan4; a lane's result does not
+// depend on the others, so a detection's ray is the same whatever it is computed with).
+// Obs::ray becomes 1, or -1 where the undistortion gives no finite ray.
+void FrameMatcher::Rays(const int* idx, size_t n) {
+  int lane[4];
+  int m = 0;
+  auto flush = [&] {
+    double tx[4], ty[4], x[4], y[4];
+    const double* k[4];
+    for (int l = 0; l < 4; ++l) {
+      const Obs& o = obs_[lane[std::min(l, m - 1)]];
+      const Intrinsics& in = cams_[o.camera].in;
+      tx[l] = (o.px.x() - in.cx) / in.fx;
+      ty[l] = (o.px.y() - in.cy) / in.fy;
+      k[l] = in.dist.data();
+    }
+    UndistortRadtan4(k, tx, ty, x, y);
+    for (int l = 0; l < m; ++l) {
+      Obs& o = obs_[lane[l]];
+      o.dir = (cams_[o.camera].Rt * Eigen::Vector3d(x[l], y[l], 1.0)).normalized();
+      o.ray = o.dir.allFinite() ? 1 : -1;
+    }
+    m = 0;
+  };
+  for (size_t i = 0; i < n; ++i) {
+    Obs& o = obs_[idx[i]];
+    if (o.ray != 0) continue;
+    const Cam& k = cams_[o.camera];
+    if (k.in.model != LensModel::kPinholeRadtan) {
+      const Eigen::Vector2d xn = Undistort(k.in, o.px);
+      o.dir = (k.Rt * Eigen::Vector3d(xn.x(), xn.y(), 1.0)).normalized();
+      o.ray = o.dir.allFinite() ? 1 : -1;
+      continue;
+    }
+    o.ray = 2;  // queued (a detection listed twice goes once)
+    lane[m++] = idx[i];
+    if (m == 4) flush();
+  }
+  if (m > 0) flush();
+}
+
+bool FrameMatcher::Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) {
+  Rays(obs.data(), obs.size());
+  for (int i : obs)
+    if (obs_[i].ray < 0) return false;
   Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
   Eigen::Vector3d b = Eigen::Vector3d::Zero();
   for (int i : obs) {
@@ -612,6 +657,7 @@ double FrameMatcher::Refine(Hyp* h, int iterations) {
 }
 
 double FrameMatcher::RefineAny(Hyp* h, int iterations) {
+  h->H.setZero();
   double rms = 0;
   const size_t nobs = h->obs.size();
   h->lin.resize(nobs);
@@ -645,7 +691,7 @@ double FrameMatcher::RefineAny(Hyp* h, int iterations) {
     }
     rms = n ? std::sqrt(sq / n) : 0;
     if (it == iterations || n < 2) break;
-    Eigen::Matrix3d H;
+    Eigen::Matrix3d& H = h->H;
     H << h00, h01, h02, h01, h11, h12, h02, h12, h22;
     Eigen::Vector3d dx;
     if (!SolveSymmetric3(H, Eigen::Vector3d(-g0, -g1, -g2), &dx)) break;
@@ -695,6 +741,7 @@ inline double Sum(V2 v) { return v[0] + v[1]; }
 // as RefineAny's (the same expressions, ray by ray); only the normal equations' sums
 // are taken in another order.
 double FrameMatcher::RefineRadtan(Hyp* h, int iterations) {
+  h->H.setZero();
   const size_t n = h->obs.size();
   h->lin.resize(n);
   Lin pad;  // the second lane of an odd last pair
@@ -762,7 +809,7 @@ double FrameMatcher::RefineRadtan(Hyp* h, int iterations) {
     double sq = Sum(asq);
     rms = m ? std::sqrt(sq / m) : 0;
     if (it == iterations || m < 2) break;
-    Eigen::Matrix3d H;
+    Eigen::Matrix3d& H = h->H;
     const double h01 = Sum(a01), h02 = Sum(a02), h12 = Sum(a12);
     H << Sum(a00), h01, h02, h01, Sum(a11), h12, h02, h12, Sum(a22);
     Eigen::Vector3d dx;
@@ -786,10 +833,14 @@ double FrameMatcher::RefineRadtan(Hyp* h, int iterations) {
   return rms;
 }
 
-bool FrameMatcher::Solve(Hyp* h) {
-  while (static_cast<int>(h->obs.size()) >= opt_.min_rays) {
-    if (!Triangulate(h->obs, &h->X)) return false;
+bool FrameMatcher::Solve(Hyp* h, bool from_x) {
+  for (bool first = true; static_cast<int>(h->obs.size()) >= opt_.min_rays; first = false) {
+    const bool start = first && from_x;
+    if (!start && !Triangulate(h->obs, &h->X)) return false;
     h->residual = Refine(h, 5);
+    // Triangulate's near-parallel test, on the normal equations of the reprojection
+    // error (the same relative bound; those weigh each ray by about (f / depth)^2).
+    if (start && NearlySingular(h->H)) return false;
     // The reprojection errors at the point are the residuals Refine leaves.
     double worst = 0;
     size_t wi = 0;
@@ -908,15 +959,30 @@ void FrameMatcher::Select(size_t first, std::vector<Point3D>* out) {
   }
 }
 
-Point3D FrameMatcher::MakePoint(const Hyp& h) const {
+Point3D FrameMatcher::MakePoint(const Hyp& h) {
   Point3D p;
   p.position = h.X;
   p.residual_px = h.residual;
+  // Each ray's distance from the point, from its reprojection residual r and Jacobian J
+  // there: the shortest move d with J d = -r, |d|^2 = r' (J J')^-1 r. That is first order:
+  // the relative error is about the distance over the depth (on the benchmark's take 3e-6
+  // at the median, 5e-4 at worst, for a ghost's 5 mm). The rays themselves are then only
+  // needed where a path triangulates.
   double rsq = 0;
-  for (int x : h.obs) {
+  for (size_t i = 0; i < h.obs.size(); ++i) {
+    const Lin& l = h.lin[i];
+    const double a = l.J.row(0).squaredNorm(), b = l.J.row(0).dot(l.J.row(1)), c = l.J.row(1).squaredNorm();
+    const double det = a * c - b * b;
+    if (l.ok && det > 0) {
+      rsq += std::max(0.0, (c * l.r[0] * l.r[0] - 2 * b * l.r[0] * l.r[1] + a * l.r[1] * l.r[1]) / det);
+      continue;
+    }
+    // No Jacobian (behind the camera after a refinement): the distance from the ray.
+    const int x = h.obs[i];
+    Rays(&x, 1);
     const Obs& o = obs_[x];
     const Eigen::Vector3d v = h.X - cams_[o.camera].centre;
-    rsq += (v - v.dot(o.dir) * o.dir).squaredNorm();
+    if (o.ray > 0) rsq += (v - v.dot(o.dir) * o.dir).squaredNorm();
   }
   p.residual_m = std::sqrt(rsq / static_cast<double>(h.obs.size()));
   p.rays = static_cast<int>(h.obs.size());
@@ -1020,11 +1086,17 @@ void FrameMatcher::AllPairs(std::vector<Point3D>* out) {
   const int nc = static_cast<int>(cams_.size());
   leftover_.clear();
   leftover_start_.assign(static_cast<size_t>(nc) + 1, 0);
-  for (int c = 0; c < nc; ++c) {
-    leftover_start_[c] = static_cast<int>(leftover_.size());
+  for (int c = 0; c < nc; ++c)
     for (int i = obs_start_[c]; i < obs_start_[c + 1]; ++i)
       if (!used_[i]) leftover_.push_back(i);
+  Rays(leftover_.data(), leftover_.size());
+  size_t kept = 0;
+  for (int c = 0, k = 0; c < nc; ++c) {
+    leftover_start_[c] = static_cast<int>(kept);
+    for (; k < static_cast<int>(leftover_.size()) && obs_[leftover_[k]].camera == c; ++k)
+      if (obs_[leftover_[k]].ray > 0) leftover_[kept++] = leftover_[k];
   }
+  leftover_.resize(kept);
   leftover_start_[nc] = static_cast<int>(leftover_.size());
   leftover_dir_.resize(3 * leftover_.size());
   for (size_t k = 0; k < leftover_.size(); ++k)
@@ -1106,42 +1178,16 @@ void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
   for (int c = 0; c < nc; ++c) {
     obs_start_[c] = static_cast<int>(obs_.size());
     if (c >= static_cast<int>(cents.size())) continue;
-    const Cam& k = cams_[c];
-    const size_t first = obs_.size();
     for (const Centroid& ce : cents[c]) {
       if (!std::isfinite(ce.x) || !std::isfinite(ce.y)) continue;
       Obs o;
       o.px = Eigen::Vector2d(ce.x, ce.y);
-      o.dir.setZero();  // below
+      o.dir.setZero();  // by Rays, when a path needs it
+      o.ray = 0;
       o.camera = c;
       o.area = ce.area;
       obs_.push_back(o);
     }
-    // Undistorted four at a time (the radtan model; the Newton iterations are
-    // independent, so four of them run interleaved), then the rays.
-    const size_t last = obs_.size();
-    if (k.in.model == LensModel::kPinholeRadtan) {
-      for (size_t i = first; i < last; i += 4) {
-        double tx[4], ty[4], x[4], y[4];
-        for (size_t l = 0; l < 4; ++l) {
-          const Eigen::Vector2d& p = obs_[std::min(i + l, last - 1)].px;
-          tx[l] = (p.x() - k.in.cx) / k.in.fx;
-          ty[l] = (p.y() - k.in.cy) / k.in.fy;
-        }
-        UndistortRadtan4(k.in.dist.data(), tx, ty, x, y);
-        for (size_t l = 0; l < 4 && i + l < last; ++l)
-          obs_[i + l].dir = (k.Rt * Eigen::Vector3d(x[l], y[l], 1.0)).normalized();
-      }
-    } else {
-      for (size_t i = first; i < last; ++i) {
-        const Eigen::Vector2d xn = Undistort(k.in, obs_[i].px);
-        obs_[i].dir = (k.Rt * Eigen::Vector3d(xn.x(), xn.y(), 1.0)).normalized();
-      }
-    }
-    size_t kept = first;
-    for (size_t i = first; i < last; ++i)
-      if (obs_[i].dir.allFinite()) obs_[kept++] = obs_[i];
-    obs_.resize(kept);
   }
   obs_start_[nc] = static_cast<int>(obs_.size());
   used_.assign(obs_.size(), 0);
@@ -1178,11 +1224,12 @@ void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
         if (k >= 0) h.obs.push_back(k);
       }
       const size_t before = h.obs.size();
-      bool ok = static_cast<int>(before) >= std::max(kSeedMinRays, opt_.min_rays) && Solve(&h);
+      h.X = P;  // the refinement starts at the prediction (as close as the rays' triangulation)
+      bool ok = static_cast<int>(before) >= std::max(kSeedMinRays, opt_.min_rays) && Solve(&h, true);
       if (ok) {
         const size_t solved = h.obs.size();
         Gather(&h, false);
-        if (h.obs.size() != solved) ok = Solve(&h);
+        if (h.obs.size() != solved) ok = Solve(&h, true);
       }
       if (!ok || static_cast<int>(h.obs.size()) < std::max(kSeedMinRays, opt_.min_rays)) --hyps_;
     }

@@ -79,8 +79,9 @@ std::vector<Point3D> CorrespondFrame(const Rig& rig,
 // memory is kept from frame to frame. Not thread-safe: one matcher per thread.
 //  1. Seeds: each prediction (a track's expected position in this frame) is projected
 //     into every camera and claims the nearest detection within seed_gate_px; with
-//     three or more claims it is a proposal like an all-pairs one: triangulated, refined,
-//     stripped of rays over max_reprojection, completed with the nearest detection within
+//     three or more claims it is a proposal like an all-pairs one: refined (from the
+//     prediction, which is about as close as the rays' triangulation), stripped of rays
+//     over max_reprojection, completed with the nearest detection within
 //     max_reprojection in the cameras it lacks. Seeded proposals of three or more rays are
 //     accepted greedily (most rays first, then smallest residual), each detection once.
 //  2. The detections no seeded point took are matched all-pairs, as CorrespondFrame
@@ -88,6 +89,10 @@ std::vector<Point3D> CorrespondFrame(const Rig& rig,
 // Every accepted point gets the leave-one-out ray test (CorrespondOptions::outlier_px),
 // linearised at the point: each ray's left-out position is one Gauss-Newton step from it.
 //  3. The shared-image test over all accepted points (CorrespondOptions::shared_px).
+// Rays are computed (detections undistorted) only where a path needs them: the
+// detections left to the all-pairs matching, and a point triangulated from its rays.
+// A point's residual_m is then taken from its rays' reprojection residuals and
+// Jacobians (first order: relative error about the distance over the depth).
 class FrameMatcher {
  public:
   FrameMatcher(const Rig& rig, const CorrespondOptions& opt);
@@ -105,7 +110,8 @@ class FrameMatcher {
   };
   struct Obs {
     Eigen::Vector2d px;
-    Eigen::Vector3d dir;  // unit ray, world
+    Eigen::Vector3d dir;  // unit ray, world (where ray > 0)
+    int ray;              // 0: not computed yet (Rays), 1: dir holds it, -1: none (undistortion failed)
     int camera;
     double area;
   };
@@ -119,20 +125,22 @@ class FrameMatcher {
     Eigen::Vector3d X;
     std::vector<int> obs;  // into obs_
     std::vector<Lin> lin;  // per ray of obs, at X (as Refine left them)
+    Eigen::Matrix3d H;     // Refine's last normal equations (zero: none)
     double residual = 0;
     bool seeded = false;
   };
   bool Project(int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) const;
   int Nearest(int c, const Eigen::Vector2d& px, double gate, bool unused_only) const;
-  bool Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) const;
+  void Rays(const int* idx, size_t n);
+  bool Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X);
   double Refine(Hyp* h, int iterations);
   double RefineAny(Hyp* h, int iterations);
   double RefineRadtan(Hyp* h, int iterations);
-  bool Solve(Hyp* h);
+  bool Solve(Hyp* h, bool from_x = false);
   void Gather(Hyp* h, bool unused_only) const;
   void RejectOutliers(Hyp* h);
   Hyp& NewHyp();
-  Point3D MakePoint(const Hyp& h) const;
+  Point3D MakePoint(const Hyp& h);
   void Select(size_t first, std::vector<Point3D>* out);
   void AllPairs(std::vector<Point3D>* out);
   bool MarkShared();

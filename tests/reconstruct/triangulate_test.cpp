@@ -137,19 +137,26 @@ TEST(Triangulate, NoisyWithGhostDetections) {
 // to rounding) with no seeds, and all markers back whatever the seeds.
 constexpr double kSameAsReferenceM = 1e-9;
 
-// Each point of `a` has one of `b` within tol (and the counts agree).
+// The matcher's distances from the rays come from each ray's reprojection residual and
+// Jacobian (first order in distance over depth); the reference's from the rays.
+constexpr double kResidualRelative = 1e-3;
+
+// Each point of `a` has one of `b` within tol (and the counts agree), with the same
+// distance from its rays to kResidualRelative.
 void ExpectSamePoints(const std::vector<Point3D>& a, const std::vector<Point3D>& b, double tol) {
   ASSERT_EQ(a.size(), b.size());
   for (const Point3D& p : a) {
     double best = 1e9;
-    int rays = -1;
+    const Point3D* match = nullptr;
     for (const Point3D& q : b)
       if ((p.position - q.position).norm() < best) {
         best = (p.position - q.position).norm();
-        rays = q.rays;
+        match = &q;
       }
+    ASSERT_NE(match, nullptr);
     EXPECT_LT(best, tol);
-    EXPECT_EQ(rays, p.rays);
+    EXPECT_EQ(match->rays, p.rays);
+    EXPECT_NEAR(match->residual_m, p.residual_m, kResidualRelative * p.residual_m + 1e-12);
   }
 }
 
