@@ -1193,21 +1193,21 @@ void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
   used_.assign(obs_.size(), 0);
   // Each camera's grid (a counting sort of its detections by cell).
   grid_obs_.resize(obs_.size());
+  obs_cell_.resize(obs_.size());
   const int ncell = cell_w_ * cell_h_;
   for (int c = 0; c < nc; ++c) {
     std::vector<int>& start = cell_start_[c];
     std::fill(start.begin(), start.end(), 0);
-    auto cell_of = [&](const Eigen::Vector2d& px) {
-      auto q = [&](double v, int n) { return Cell(v, n); };
-      return q(px.y(), cell_h_) * cell_w_ + q(px.x(), cell_w_);
-    };
-    for (int i = obs_start_[c]; i < obs_start_[c + 1]; ++i) ++start[cell_of(obs_[i].px) + 1];
-    for (int k = 0; k < ncell; ++k) start[k + 1] += start[k];
-    // start[k] is now the count before cell k; scatter with start[k] as the cursor, then
-    // shift back.
-    for (int i = obs_start_[c]; i < obs_start_[c + 1]; ++i) grid_obs_[obs_start_[c] + start[cell_of(obs_[i].px)]++] = i;
-    for (int k = ncell; k > 0; --k) start[k] = start[k - 1] + obs_start_[c];
+    for (int i = obs_start_[c]; i < obs_start_[c + 1]; ++i) {
+      const Eigen::Vector2d& px = obs_[i].px;
+      obs_cell_[i] = Cell(px.y(), cell_h_) * cell_w_ + Cell(px.x(), cell_w_);
+      ++start[obs_cell_[i] + 1];
+    }
+    // start[k]: where cell k's detections begin in grid_obs_ (the camera's block first).
     start[0] = obs_start_[c];
+    for (int k = 0; k < ncell; ++k) start[k + 1] += start[k];
+    cursor_.assign(start.begin(), start.end() - 1);
+    for (int i = obs_start_[c]; i < obs_start_[c + 1]; ++i) grid_obs_[cursor_[obs_cell_[i]]++] = i;
   }
   hyps_ = 0;
   accepted_.clear();

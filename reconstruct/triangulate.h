@@ -168,6 +168,7 @@ class FrameMatcher {
   }
   std::vector<std::vector<int>> cell_start_;
   std::vector<int> grid_obs_;
+  std::vector<int> obs_cell_, cursor_;  // scratch of the grid's counting sort
   // Proposals (a pool reused across frames) and scratch space.
   std::vector<Hyp> pool_;
   size_t hyps_ = 0;
