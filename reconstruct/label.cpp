@@ -103,6 +103,27 @@ class SortedPoints {
     *d = best >= 0 ? std::sqrt(bd) : r;
     return best;
   }
+  // CappedNearest2 (below) through the sorted points: the squared distance from q to the
+  // nearest point not claimed, capped at cap^2; *which that point (the lowest index among
+  // equally near ones) or -1. The same value and point as the scan over all.
+  double NearestUnclaimed2(const Eigen::Vector3d& q, double cap, const std::vector<char>& claimed,
+                           int* which = nullptr) const {
+    const double c = q[axis_], w = cap + 1e-9;
+    double bd = cap * cap;
+    int best = -1;
+    for (size_t j = std::lower_bound(key_.begin(), key_.end(), c - w) - key_.begin();
+         j < key_.size() && key_[j] <= c + w; ++j) {
+      const int i = order_[j];
+      if (claimed[i]) continue;
+      const double x = (pts_[i] - q).squaredNorm();
+      if (x < bd || (x == bd && best >= 0 && i < best)) {
+        bd = x;
+        best = i;
+      }
+    }
+    if (which) *which = best;
+    return bd;
+  }
 
  private:
   const std::vector<Eigen::Vector3d>& pts_;
@@ -261,10 +282,14 @@ std::vector<Eigen::Vector3d> FitArticulated(const Skeleton& skel, const MarkerSe
   }
   auto posed = [&](int l) -> Eigen::Vector3d { return W[joint_of[l]] * ms.markers[l].offset_in_segment; };
   std::vector<char> claimed(pts.size(), 0);
+  const SortedPoints sorted(pts);
+  auto nearest2 = [&](const Eigen::Vector3d& q, double cap, int* which = nullptr) {
+    return sorted.NearestUnclaimed2(q, cap, claimed, which);
+  };
   auto claim = [&](int j) {
     for (int l : own[j]) {
       int n;
-      CappedNearest2(pts, claimed, posed(l), kClaim, &n);
+      nearest2(posed(l), kClaim, &n);
       if (n >= 0) claimed[n] = 1;
     }
   };
@@ -298,7 +323,7 @@ std::vector<Eigen::Vector3d> FitArticulated(const Skeleton& skel, const MarkerSe
     for (const Eigen::Matrix3d& Q : root ? std::vector<Eigen::Matrix3d>{} : SearchRotations()) {
       double c = 0;
       for (size_t i = 0; i < rel.size() && c < best; ++i)
-        c += weight[i] * CappedNearest2(pts, claimed, pivot + Q * rel[i], kSearchCap);
+        c += weight[i] * nearest2(pivot + Q * rel[i], kSearchCap);
       if (c < best) {
         best = c;
         bestQ = Q;
@@ -316,7 +341,7 @@ std::vector<Eigen::Vector3d> FitArticulated(const Skeleton& skel, const MarkerSe
       if (root) a.clear(), b.clear();
       for (int l : own[j]) {
         int n;
-        CappedNearest2(pts, claimed, posed(l), gate, &n);
+        nearest2(posed(l), gate, &n);
         if (n < 0) continue;
         a.push_back(posed(l));
         b.push_back(pts[n]);
