@@ -330,6 +330,32 @@ TEST(Track, FollowsCrossingPointsAndSurvivesGaps) {
   }
 }
 
+// A point far off (its x a million metres away: too sparse a range for the tracker's x
+// buckets, which then sorts by x) and a point with no finite position, in every frame:
+// the two crossing points are tracked exactly as without them.
+TEST(Track, FarAndNonFinitePointsChangeNothingElse) {
+  std::vector<std::vector<Point3D>> frames(60), more(60);
+  for (int f = 0; f < 60; ++f) {
+    Point3D a, b, far, nan;
+    a.position = Eigen::Vector3d(-0.3 + 0.01 * f, 0, 1);
+    b.position = Eigen::Vector3d(0.3 - 0.01 * f, 0.03, 1);
+    far.position = Eigen::Vector3d(1e6, 0, 1);
+    nan.position = Eigen::Vector3d(std::nan(""), 0, 1);
+    frames[f] = {a, b};
+    more[f] = {far, a, nan, b};
+  }
+  const auto plain = TrackPoints(frames, TrackOptions{});
+  const auto with = TrackPoints(more, TrackOptions{});
+  ASSERT_EQ(plain.size(), 2u);
+  int same = 0;
+  for (const Track& t : with) {
+    if (!t.has(0) || t.pos[0].x() > 1) continue;  // the far and the non-finite ones
+    for (const Track& u : plain)
+      if (u.start == t.start && u.pos.size() == t.pos.size() && u.pos == t.pos) ++same;
+  }
+  EXPECT_EQ(same, 2);
+}
+
 TEST(Label, FitRigidRecoversAKnownTransform) {
   const auto a = Cloud(10, 9);
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, 0.3, 0.9).normalized()).toRotationMatrix();
