@@ -859,16 +859,26 @@ bool FrameMatcher::Solve(Hyp* h, bool from_x) {
 }
 
 void FrameMatcher::Gather(Hyp* h, bool unused_only) const {
+  auto gather = [&](int c) {
+    Eigen::Vector2d px;
+    if (!Project(c, h->X, &px)) return;
+    const int k = Nearest(c, px, opt_.max_reprojection, unused_only);
+    if (k >= 0) h->obs.push_back(k);
+  };
+  const int nc = static_cast<int>(cams_.size());
+  if (nc <= 64) {
+    // The cameras with detections and no ray of h yet, in order, through a bit mask.
+    uint64_t have = 0;
+    for (int x : h->obs) have |= 1ull << obs_[x].camera;
+    for (uint64_t todo = frame_cams_ & ~have; todo; todo &= todo - 1) gather(__builtin_ctzll(todo));
+    return;
+  }
   const size_t have = h->obs.size();
-  for (int c = 0; c < static_cast<int>(cams_.size()); ++c) {
+  for (int c = 0; c < nc; ++c) {
     if (obs_start_[c] == obs_start_[c + 1]) continue;
     bool seen = false;
     for (size_t j = 0; j < have && !seen; ++j) seen = obs_[h->obs[j]].camera == c;
-    if (seen) continue;
-    Eigen::Vector2d px;
-    if (!Project(c, h->X, &px)) continue;
-    const int k = Nearest(c, px, opt_.max_reprojection, unused_only);
-    if (k >= 0) h->obs.push_back(k);
+    if (!seen) gather(c);
   }
 }
 
@@ -1025,13 +1035,15 @@ bool FrameMatcher::MarkShared() {
   shared_.assign(static_cast<size_t>(total), 0);
   if (!(lim > 0) || n < 2) return false;
   bool any = false;
-  for (int c = 0; c < nc; ++c) {
-    if (!(shared_gate2_[c] > 0)) continue;  // no ray in this camera
-    const double gate = std::sqrt(shared_gate2_[c]);
-    const std::vector<int>& start = cell_start_[c];
-    for (int j = 0; j < n; ++j) {
-      if (shared_has_[j] >> c & 1u) continue;
-      const Hyp& hj = hyp(j);
+  uint64_t with_rays = 0;  // the cameras some point has a ray in
+  for (int c = 0; c < nc; ++c)
+    if (shared_gate2_[c] > 0) with_rays |= 1ull << c;
+  for (int j = 0; j < n; ++j) {
+    const Hyp& hj = hyp(j);
+    for (uint64_t lacking = with_rays & ~shared_has_[j]; lacking; lacking &= lacking - 1) {
+      const int c = __builtin_ctzll(lacking);
+      const double gate = std::sqrt(shared_gate2_[c]);
+      const std::vector<int>& start = cell_start_[c];
       Eigen::Vector2d pj;
       if (!Project(c, hj.X, &pj) || !pj.allFinite()) continue;
       const int x0 = Cell(pj.x() - gate, cell_w_), x1 = Cell(pj.x() + gate, cell_w_);
@@ -1190,6 +1202,9 @@ void FrameMatcher::Match(const std::vector<std::vector<Centroid>>& cents,
     }
   }
   obs_start_[nc] = static_cast<int>(obs_.size());
+  frame_cams_ = 0;
+  for (int c = 0; c < std::min(nc, 64); ++c)
+    if (obs_start_[c] != obs_start_[c + 1]) frame_cams_ |= 1ull << c;
   used_.assign(obs_.size(), 0);
   // Each camera's grid (a counting sort of its detections by cell).
   grid_obs_.resize(obs_.size());

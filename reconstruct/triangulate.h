@@ -156,6 +156,7 @@ class FrameMatcher {
   // each camera's grid: cell k holds grid_obs_[cell_start_[c][k] .. cell_start_[c][k + 1]].
   std::vector<Obs> obs_;
   std::vector<int> obs_start_;
+  uint64_t frame_cams_ = 0;  // bit c: camera c has detections this frame (the first 64)
   std::vector<char> used_;
   int cell_w_ = 0, cell_h_ = 0;
   double cell_px_ = 0, inv_cell_px_ = 0;
