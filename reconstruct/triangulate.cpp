@@ -644,6 +644,33 @@ bool FrameMatcher::Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X) 
   return SolveSymmetric3(A, b, X);
 }
 
+// One Gauss-Newton step of a refinement pass: solves h->H dx = -g (the pass's normal
+// equations, m rays) and moves h->X by dx. Converged: the step is under kStepM
+// (RefinePoint's test), or the steps shrink so fast (by q = step / previous) that the
+// rest of the way to the minimum, about step q / (1 - q), is under kRemainingM. The
+// residuals at the moved point then follow from the pass to first order (the error is of
+// order |dx|^2, under 1e-12 px for such steps), which saves the pass RefinePoint spends
+// on them; *rms becomes theirs.
+inline FrameMatcher::StepResult FrameMatcher::Step(Hyp* h, const Eigen::Vector3d& g, int it, int m,
+                                                   double* prev_step, double* rms) {
+  Eigen::Vector3d dx;
+  if (!SolveSymmetric3(h->H, -g, &dx)) return StepResult::kSingular;
+  h->X += dx;
+  const double step = dx.norm();
+  if (step < kStepM || (it > 0 && step < 0.5 * *prev_step && step * step < kRemainingM * (*prev_step - step))) {
+    double sq = 0;
+    for (Lin& l : h->lin) {
+      if (!l.ok) continue;
+      l.r.noalias() += l.J * dx;
+      sq += l.r.squaredNorm();
+    }
+    *rms = std::sqrt(sq / m);
+    return StepResult::kConverged;
+  }
+  *prev_step = step;
+  return StepResult::kMoved;
+}
+
 // RefinePoint with the prepared cameras, of h's point from h's rays; h->lin is left
 // holding each ray's residual at the returned point and its Jacobian there (after a
 // converged step: at the point one step before, under 1e-9 m away). The normal
@@ -691,29 +718,8 @@ double FrameMatcher::RefineAny(Hyp* h, int iterations) {
     }
     rms = n ? std::sqrt(sq / n) : 0;
     if (it == iterations || n < 2) break;
-    Eigen::Matrix3d& H = h->H;
-    H << h00, h01, h02, h01, h11, h12, h02, h12, h22;
-    Eigen::Vector3d dx;
-    if (!SolveSymmetric3(H, Eigen::Vector3d(-g0, -g1, -g2), &dx)) break;
-    X += dx;
-    const double step = dx.norm();
-    // Converged: the step is under kStepM (RefinePoint's test), or the steps shrink so
-    // fast (by q = step / previous) that the rest of the way to the minimum, about
-    // step q / (1 - q), is under kRemainingM. The residuals at the moved point then
-    // follow from the last pass to first order (the error is of order |dx|^2, under
-    // 1e-12 px for such steps), which saves the pass RefinePoint spends on them.
-    if (step < kStepM || (it > 0 && step < 0.5 * prev_step && step * step < kRemainingM * (prev_step - step))) {
-      sq = 0;
-      for (size_t i = 0; i < nobs; ++i) {
-        Lin& l = h->lin[i];
-        if (!l.ok) continue;
-        l.r.noalias() += l.J * dx;
-        sq += l.r.squaredNorm();
-      }
-      rms = std::sqrt(sq / n);
-      break;
-    }
-    prev_step = step;
+    h->H << h00, h01, h02, h01, h11, h12, h02, h12, h22;
+    if (Step(h, Eigen::Vector3d(g0, g1, g2), it, n, &prev_step, &rms) != StepResult::kMoved) break;
   }
   return rms;
 }
@@ -809,26 +815,9 @@ double FrameMatcher::RefineRadtan(Hyp* h, int iterations) {
     double sq = Sum(asq);
     rms = m ? std::sqrt(sq / m) : 0;
     if (it == iterations || m < 2) break;
-    Eigen::Matrix3d& H = h->H;
     const double h01 = Sum(a01), h02 = Sum(a02), h12 = Sum(a12);
-    H << Sum(a00), h01, h02, h01, Sum(a11), h12, h02, h12, Sum(a22);
-    Eigen::Vector3d dx;
-    if (!SolveSymmetric3(H, Eigen::Vector3d(-Sum(b0), -Sum(b1), -Sum(b2)), &dx)) break;
-    X += dx;
-    const double step = dx.norm();
-    // Converged (as RefineAny): the residuals follow from the last pass to first order.
-    if (step < kStepM || (it > 0 && step < 0.5 * prev_step && step * step < kRemainingM * (prev_step - step))) {
-      sq = 0;
-      for (size_t i = 0; i < n; ++i) {
-        Lin& l = h->lin[i];
-        if (!l.ok) continue;
-        l.r.noalias() += l.J * dx;
-        sq += l.r.squaredNorm();
-      }
-      rms = std::sqrt(sq / m);
-      break;
-    }
-    prev_step = step;
+    h->H << Sum(a00), h01, h02, h01, Sum(a11), h12, h02, h12, Sum(a22);
+    if (Step(h, Eigen::Vector3d(Sum(b0), Sum(b1), Sum(b2)), it, m, &prev_step, &rms) != StepResult::kMoved) break;
   }
   return rms;
 }

@@ -134,6 +134,8 @@ class FrameMatcher {
   void Rays(const int* idx, size_t n);
   bool Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X);
   double Refine(Hyp* h, int iterations);
+  enum class StepResult { kSingular, kConverged, kMoved };
+  StepResult Step(Hyp* h, const Eigen::Vector3d& g, int it, int m, double* prev_step, double* rms);
   double RefineAny(Hyp* h, int iterations);
   double RefineRadtan(Hyp* h, int iterations);
   bool Solve(Hyp* h, bool from_x = false);
