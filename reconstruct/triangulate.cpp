@@ -474,9 +474,9 @@ inline bool ProjectWithJacobian(const Intrinsics& in, const Eigen::Matrix3d& R, 
 
 // The undistortion of four normalized points (tx, ty), lane l through the radtan lens of
 // coefficients k[l], at once: Undistort's iteration (below) with the distortion and its
-// Jacobian written out in one pass, no pixel scaling. The lanes run in lockstep, a lane that has converged (or met a
-// singular Jacobian) is left as it is, so the four dependency chains interleave instead
-// of running one after the other.
+// Jacobian written out in one pass, no pixel scaling. The lanes run in lockstep, a lane
+// that has converged (or met a singular Jacobian) is left as it is, so the four
+// dependency chains interleave instead of running one after the other.
 void UndistortRadtan4(const double* const* k, const double* tx, const double* ty, double* x, double* y) {
   bool active[4];
   for (int l = 0; l < 4; ++l) {
@@ -675,7 +675,7 @@ inline FrameMatcher::StepResult FrameMatcher::Step(Hyp* h, const Eigen::Vector3d
 // holding each ray's residual at the returned point and its Jacobian there (after a
 // converged step: at the point one step before, under 1e-9 m away). The normal
 // equations are accumulated in their upper triangle. Rays all through radtan lenses
-// (the usual case) go four at a time (RefineRadtan); this is the general path.
+// (the usual case) go two at a time (RefineRadtan); this is the general path.
 double FrameMatcher::Refine(Hyp* h, int iterations) {
   bool radtan = true;
   for (int x : h->obs) radtan = radtan && cams_[obs_[x].camera].in.model == LensModel::kPinholeRadtan;
@@ -1045,7 +1045,7 @@ bool FrameMatcher::MarkShared() {
           const Obs& o = obs_[x];
           const double r2 = std::max(lim * lim, o.area > 0 ? o.area / M_PI : 0.0);
           if ((pj - o.px).squaredNorm() >= r2) continue;
-          // The point i this ray belongs to: the one whose rays' numbers span r.
+          // The point this ray belongs to.
           const int i = shared_point_[r];
           const Hyp& hi = hyp(i);
           const size_t ri = hi.obs.size(), rj = hj.obs.size();
