@@ -88,18 +88,8 @@ class SortedPoints {
   // The nearest point closer than r to q (the lowest index among equally near ones, as a
   // scan in index order finds), or -1; *d its distance, or r when there is none.
   int Nearest(const Eigen::Vector3d& q, double r, double* d) const {
-    const double c = q[axis_], w = r + 1e-9;  // the window a hair wider than r, against rounding
-    double bd = r * r;
-    int best = -1;
-    for (size_t j = std::lower_bound(key_.begin(), key_.end(), c - w) - key_.begin();
-         j < key_.size() && key_[j] <= c + w; ++j) {
-      const int i = order_[j];
-      const double x = (pts_[i] - q).squaredNorm();
-      if (x < bd || (x == bd && best >= 0 && i < best)) {
-        bd = x;
-        best = i;
-      }
-    }
+    double bd;
+    const int best = Scan(q, r, [](int) { return false; }, &bd);
     *d = best >= 0 ? std::sqrt(bd) : r;
     return best;
   }
@@ -108,24 +98,34 @@ class SortedPoints {
   // equally near ones) or -1. The same value and point as the scan over all.
   double NearestUnclaimed2(const Eigen::Vector3d& q, double cap, const std::vector<char>& claimed,
                            int* which = nullptr) const {
-    const double c = q[axis_], w = cap + 1e-9;
-    double bd = cap * cap;
-    int best = -1;
-    for (size_t j = std::lower_bound(key_.begin(), key_.end(), c - w) - key_.begin();
-         j < key_.size() && key_[j] <= c + w; ++j) {
-      const int i = order_[j];
-      if (claimed[i]) continue;
-      const double x = (pts_[i] - q).squaredNorm();
-      if (x < bd || (x == bd && best >= 0 && i < best)) {
-        bd = x;
-        best = i;
-      }
-    }
+    double bd;
+    const int best = Scan(q, cap, [&](int i) { return claimed[i] != 0; }, &bd);
     if (which) *which = best;
     return bd;
   }
 
  private:
+  // The nearest point closer than r to q that skip(i) does not leave out (the lowest
+  // index among equally near ones), or -1; *bd its squared distance, or r^2.
+  template <typename Skip>
+  int Scan(const Eigen::Vector3d& q, double r, Skip skip, double* bd) const {
+    const double c = q[axis_], w = r + 1e-9;  // the window a hair wider than r, against rounding
+    double d2 = r * r;
+    int best = -1;
+    for (size_t j = std::lower_bound(key_.begin(), key_.end(), c - w) - key_.begin();
+         j < key_.size() && key_[j] <= c + w; ++j) {
+      const int i = order_[j];
+      if (skip(i)) continue;
+      const double x = (pts_[i] - q).squaredNorm();
+      if (x < d2 || (x == d2 && best >= 0 && i < best)) {
+        d2 = x;
+        best = i;
+      }
+    }
+    *bd = d2;
+    return best;
+  }
+
   const std::vector<Eigen::Vector3d>& pts_;
   int axis_ = 0;
   std::vector<int> order_;

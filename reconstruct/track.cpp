@@ -91,21 +91,12 @@ void PointTracker::Add(int f, const std::vector<Point3D>& pts) {
   a_count_.assign(active_.size(), 0);
   p_count_.assign(pts.size(), 0);
   for (const Cand& c : cands_) ++a_count_[c.a], ++p_count_[c.p];
-  size_t rest = 0;
-  for (const Cand& c : cands_) {
-    if (a_count_[c.a] == 1 && p_count_[c.p] == 1) {
-      lone_.push_back(c);
-    } else {
-      cands_[rest++] = c;
-    }
-  }
-  cands_.resize(rest);
-  std::sort(cands_.begin(), cands_.end(), [](const Cand& x, const Cand& y) {
+  const auto rest = std::partition(cands_.begin(), cands_.end(),
+                                   [&](const Cand& c) { return a_count_[c.a] == 1 && p_count_[c.p] == 1; });
+  std::sort(rest, cands_.end(), [](const Cand& x, const Cand& y) {
     if (x.d != y.d) return x.d < y.d;
     return x.a != y.a ? x.a < y.a : x.p < y.p;
   });
-  cands_.insert(cands_.begin(), lone_.begin(), lone_.end());
-  lone_.clear();
   a_used_.assign(active_.size(), 0);
   p_used_.assign(pts.size(), 0);
   for (const Cand& c : cands_) {

@@ -60,7 +60,6 @@ class PointTracker {
   std::vector<char> a_used_, p_used_;
   std::vector<std::pair<double, int>> by_x_;  // the frame's points by x (finite ones)
   std::vector<int> bucket_start_, bucket_pts_, cursor_;  // or bucketed by x
-  std::vector<Cand> lone_;  // candidate pairs nothing competes with
   std::vector<int> a_count_, p_count_;  // candidates per track and per point
   int last_frame_ = -1;
 };

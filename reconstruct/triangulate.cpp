@@ -6,7 +6,6 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <limits>
 
 #include "core/error.h"
@@ -14,6 +13,17 @@
 namespace mocap {
 
 namespace {
+
+// The shared-image test's squared radius of a detection's blob of `area` pixels (at least
+// lim pixels).
+inline double BlobRadius2(double lim, double area) { return std::max(lim * lim, area > 0 ? area / M_PI : 0.0); }
+
+// Of two points found twice over (the shared-image test), whether point j (rays_j rays,
+// RMS residual res_j) is the better copy of point i: more rays, then a smaller residual,
+// then the lower index.
+inline bool BetterCopy(size_t rays_j, double res_j, int j, size_t rays_i, double res_i, int i) {
+  return rays_j != rays_i ? rays_j > rays_i : res_j != res_i ? res_j < res_i : j < i;
+}
 
 // The shared-image test (CorrespondOptions::shared_px) over a frame's accepted points.
 // Point i lies at X(i) and has rays(i) rays, its k-th in camera cam(i, k) through the
@@ -67,14 +77,12 @@ bool MarkSharedRays(int n, int nc, double lim, double same_m, XFn X, RaysFn rays
       if (c >= nc) continue;
       const Eigen::Vector2d q = px(i, k);
       const double a = area(i, k);
-      const double r2 = std::max(lim * lim, a > 0 ? a / M_PI : 0.0);
+      const double r2 = BlobRadius2(lim, a);
       for (int t = lacking_start[c]; t < lacking_start[c + 1] && !(*shared)[r]; ++t) {
         const Lacking& L = lacking[t];
         const int j = L.j;  // never i: i has a ray in c
         if ((L.px - q).squaredNorm() >= r2) continue;
-        const bool better = rays(j) != rays(i) ? rays(j) > rays(i)
-                            : residual(j) != residual(i) ? residual(j) < residual(i)
-                                                         : j < i;
+        const bool better = BetterCopy(rays(j), residual(j), j, rays(i), residual(i), i);
         if (!better && (X(j) - X(i)).squaredNorm() < same_m * same_m) continue;
         (*shared)[r] = 1;
       }
@@ -565,24 +573,27 @@ inline bool FrameMatcher::Project(int c, const Eigen::Vector3d& X, Eigen::Vector
   return ProjectPoint(k.in, k.R * X + k.t, px);
 }
 
+template <typename Fn>
+inline void FrameMatcher::ForCells(int c, const Eigen::Vector2d& px, double gate, Fn fn) const {
+  const int x0 = Cell(px.x() - gate, cell_w_), x1 = Cell(px.x() + gate, cell_w_);
+  const int y0 = Cell(px.y() - gate, cell_h_), y1 = Cell(px.y() + gate, cell_h_);
+  const std::vector<int>& start = cell_start_[c];
+  for (int y = y0; y <= y1; ++y)
+    for (int k = start[y * cell_w_ + x0], e = start[y * cell_w_ + x1 + 1]; k < e; ++k) fn(grid_obs_[k]);
+}
+
 inline int FrameMatcher::Nearest(int c, const Eigen::Vector2d& px, double gate, bool unused_only) const {
   if (!px.allFinite()) return -1;
-  auto cell = [&](double v, int n) { return Cell(v, n); };
-  const int x0 = cell(px.x() - gate, cell_w_), x1 = cell(px.x() + gate, cell_w_);
-  const int y0 = cell(px.y() - gate, cell_h_), y1 = cell(px.y() + gate, cell_h_);
-  const std::vector<int>& start = cell_start_[c];
   double bd = gate * gate;
   int best = -1;
-  for (int y = y0; y <= y1; ++y)
-    for (int k = start[y * cell_w_ + x0], e = start[y * cell_w_ + x1 + 1]; k < e; ++k) {
-      const int i = grid_obs_[k];
-      if (unused_only && used_[i]) continue;
-      const double d = (obs_[i].px - px).squaredNorm();
-      if (d < bd) {
-        bd = d;
-        best = i;
-      }
+  ForCells(c, px, gate, [&](int i) {
+    if (unused_only && used_[i]) return;
+    const double d = (obs_[i].px - px).squaredNorm();
+    if (d < bd) {
+      bd = d;
+      best = i;
     }
+  });
   return best;
 }
 
@@ -591,6 +602,11 @@ inline int FrameMatcher::Nearest(int c, const Eigen::Vector2d& px, double gate, 
 // depend on the others, so a detection's ray is the same whatever it is computed with).
 // Obs::ray becomes 1, or -1 where the undistortion gives no finite ray.
 void FrameMatcher::Rays(const int* idx, size_t n) {
+  // The ray through the undistorted normalized point (x, y) of o's camera.
+  auto set_ray = [&](Obs* o, double x, double y) {
+    o->dir = (cams_[o->camera].Rt * Eigen::Vector3d(x, y, 1.0)).normalized();
+    o->ray = o->dir.allFinite() ? 1 : -1;
+  };
   int lane[4];
   int m = 0;
   auto flush = [&] {
@@ -604,21 +620,16 @@ void FrameMatcher::Rays(const int* idx, size_t n) {
       k[l] = in.dist.data();
     }
     UndistortRadtan4(k, tx, ty, x, y);
-    for (int l = 0; l < m; ++l) {
-      Obs& o = obs_[lane[l]];
-      o.dir = (cams_[o.camera].Rt * Eigen::Vector3d(x[l], y[l], 1.0)).normalized();
-      o.ray = o.dir.allFinite() ? 1 : -1;
-    }
+    for (int l = 0; l < m; ++l) set_ray(&obs_[lane[l]], x[l], y[l]);
     m = 0;
   };
   for (size_t i = 0; i < n; ++i) {
     Obs& o = obs_[idx[i]];
     if (o.ray != 0) continue;
-    const Cam& k = cams_[o.camera];
-    if (k.in.model != LensModel::kPinholeRadtan) {
-      const Eigen::Vector2d xn = Undistort(k.in, o.px);
-      o.dir = (k.Rt * Eigen::Vector3d(xn.x(), xn.y(), 1.0)).normalized();
-      o.ray = o.dir.allFinite() ? 1 : -1;
+    const Intrinsics& in = cams_[o.camera].in;
+    if (in.model != LensModel::kPinholeRadtan) {
+      const Eigen::Vector2d xn = Undistort(in, o.px);
+      set_ray(&o, xn.x(), xn.y());
       continue;
     }
     o.ray = 2;  // queued (a detection listed twice goes once)
@@ -729,12 +740,6 @@ namespace {
 // Two doubles, one per ray (an SSE2 register): GCC's vector extension.
 using V2 = double __attribute__((vector_size(16)));
 using M2 = long long __attribute__((vector_size(16)));
-inline V2 Load2(const double* p) {
-  V2 v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-inline void Store2(double* p, V2 v) { std::memcpy(p, &v, sizeof v); }
 inline V2 Splat(double x) { return V2{x, x}; }
 inline V2 Keep(M2 m, V2 v) { return reinterpret_cast<V2>(reinterpret_cast<M2>(v) & m); }
 inline double Sum(V2 v) { return v[0] + v[1]; }
@@ -1015,8 +1020,7 @@ bool FrameMatcher::MarkShared() {
       if (o.camera < nc) {
         shared_has_[i] |= 1ull << o.camera;
         shared_ray_[x] = total;
-        const double r2 = std::max(lim * lim, o.area > 0 ? o.area / M_PI : 0.0);
-        shared_gate2_[o.camera] = std::max(shared_gate2_[o.camera], r2);
+        shared_gate2_[o.camera] = std::max(shared_gate2_[o.camera], BlobRadius2(lim, o.area));
       }
       ++total;
     }
@@ -1031,29 +1035,20 @@ bool FrameMatcher::MarkShared() {
     const Hyp& hj = hyp(j);
     for (uint64_t lacking = with_rays & ~shared_has_[j]; lacking; lacking &= lacking - 1) {
       const int c = __builtin_ctzll(lacking);
-      const double gate = std::sqrt(shared_gate2_[c]);
-      const std::vector<int>& start = cell_start_[c];
       Eigen::Vector2d pj;
       if (!Project(c, hj.X, &pj) || !pj.allFinite()) continue;
-      const int x0 = Cell(pj.x() - gate, cell_w_), x1 = Cell(pj.x() + gate, cell_w_);
-      const int y0 = Cell(pj.y() - gate, cell_h_), y1 = Cell(pj.y() + gate, cell_h_);
-      for (int y = y0; y <= y1; ++y)
-        for (int k = start[y * cell_w_ + x0], e = start[y * cell_w_ + x1 + 1]; k < e; ++k) {
-          const int x = grid_obs_[k];
-          const int r = shared_ray_[x];
-          if (r < 0 || shared_[r]) continue;
-          const Obs& o = obs_[x];
-          const double r2 = std::max(lim * lim, o.area > 0 ? o.area / M_PI : 0.0);
-          if ((pj - o.px).squaredNorm() >= r2) continue;
-          // The point this ray belongs to.
-          const int i = shared_point_[r];
-          const Hyp& hi = hyp(i);
-          const size_t ri = hi.obs.size(), rj = hj.obs.size();
-          const bool better = rj != ri ? rj > ri : hj.residual != hi.residual ? hj.residual < hi.residual : j < i;
-          if (!better && (hj.X - hi.X).squaredNorm() < opt_.max_ray_distance * opt_.max_ray_distance) continue;
-          shared_[r] = 1;
-          any = true;
-        }
+      ForCells(c, pj, std::sqrt(shared_gate2_[c]), [&](int x) {
+        const int r = shared_ray_[x];
+        if (r < 0 || shared_[r]) return;
+        const Obs& o = obs_[x];
+        if ((pj - o.px).squaredNorm() >= BlobRadius2(lim, o.area)) return;
+        const Hyp& hi = hyp(shared_point_[r]);  // the point this ray belongs to
+        if (!BetterCopy(hj.obs.size(), hj.residual, j, hi.obs.size(), hi.residual, shared_point_[r]) &&
+            (hj.X - hi.X).squaredNorm() < opt_.max_ray_distance * opt_.max_ray_distance)
+          return;
+        shared_[r] = 1;
+        any = true;
+      });
     }
   }
   return any;

@@ -130,6 +130,9 @@ class FrameMatcher {
     bool seeded = false;
   };
   bool Project(int c, const Eigen::Vector3d& X, Eigen::Vector2d* px) const;
+  // fn(i) for every detection i of camera c in the grid cells within gate of px.
+  template <typename Fn>
+  void ForCells(int c, const Eigen::Vector2d& px, double gate, Fn fn) const;
   int Nearest(int c, const Eigen::Vector2d& px, double gate, bool unused_only) const;
   void Rays(const int* idx, size_t n);
   bool Triangulate(const std::vector<int>& obs, Eigen::Vector3d* X);
