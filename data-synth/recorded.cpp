@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <mutex>
 #include <set>
@@ -14,10 +13,8 @@
 #include "core/error.h"
 #include "core/fileio.h"
 #include "formats/image_io.h"
-#include "formats/markerset_json.h"
 #include "formats/rig_json.h"
 #include "formats/session.h"
-#include "formats/trc.h"
 
 namespace mocap::synth {
 
@@ -133,7 +130,7 @@ SynthTruth MakeRecordedTruth(const MarkerTrajectories& placed, const RecordedSes
 void WriteRecordedSession(const std::string& dir, const RecordedSessionOptions& o, const SynthTruth& t,
                           const std::string& source, const SynthProgress& progress) {
   fs::create_directories(fs::path(dir) / "truth");
-  const int F = t.markers.num_frames, C = t.rig.size();
+  const int F = t.markers.num_frames;
   SessionInfo info;
   info.fps = t.fps();
   info.frame_count = F;
@@ -148,24 +145,7 @@ void WriteRecordedSession(const std::string& dir, const RecordedSessionOptions& 
   if (o.write_frames) WriteTruthFrames(dir, t, o.render, o.frame_ext, o.png_compression, o.threads, progress);
   WriteRigJson((fs::path(dir) / "rig.json").string(), t.rig);
   WriteRigJson((fs::path(dir) / "truth" / "rig.json").string(), t.rig);
-  TrcWriteOptions to;
-  to.precision = 6;
-  WriteTrc((fs::path(dir) / "truth" / "markers.trc").string(), t.markers, to);
-  WriteMarkerSetJson((fs::path(dir) / "truth" / "markerset.json").string(), t.markerset);
-  std::string csv = "frame,camera,marker,x,y,depth,radius_px,in_front,occluded,merged\n";
-  char buf[200];
-  for (int f = 0; f < F; ++f)
-    for (int c = 0; c < C; ++c)
-      for (size_t k = 0; k < t.views[f][c].size(); ++k) {
-        const MarkerView& v = t.views[f][c][k];
-        if (!v.in_front) continue;
-        const int n = std::snprintf(buf, sizeof(buf), "%d,%s,%s,%.6f,%.6f,%.5f,%.4f,%d,%d,%d\n", f,
-                                    t.rig.cameras[c].name.c_str(), t.markers.labels[k].c_str(),
-                                    v.px.x(), v.px.y(), v.depth, v.radius_px, 1, v.occluded ? 1 : 0,
-                                    v.merged ? 1 : 0);
-        csv.append(buf, n);
-      }
-  WriteFileAtomic((fs::path(dir) / "truth" / "views.csv").string(), csv);
+  WriteMarkerTruth(dir, t, t.markers.labels);
   WriteSessionInfo(dir, info);
 }
 

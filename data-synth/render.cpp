@@ -96,6 +96,19 @@ bool RenderOptions::IsValid(std::string* e) const {
   return true;
 }
 
+void MarkMergedViews(std::vector<MarkerView>* views) {
+  std::vector<MarkerView>& v = *views;
+  for (MarkerView& m : v) m.merged = false;
+  for (size_t i = 0; i < v.size(); ++i) {
+    if (!v[i].in_front || v[i].occluded) continue;
+    for (size_t j = i + 1; j < v.size(); ++j) {
+      if (!v[j].in_front || v[j].occluded) continue;
+      const double lim = v[i].radius_px + v[j].radius_px + 1.0;
+      if ((v[i].px - v[j].px).squaredNorm() < lim * lim) v[i].merged = v[j].merged = true;
+    }
+  }
+}
+
 std::vector<MarkerView> ViewMarkers(const Camera& cam, const std::vector<Eigen::Vector3d>& markers,
                                     const std::vector<WorldCapsule>& body, const RenderOptions& o) {
   const double R = o.marker_diameter / 2;
@@ -122,16 +135,7 @@ std::vector<MarkerView> ViewMarkers(const Camera& cam, const std::vector<Eigen::
       }
     }
   }
-  // Markers whose images touch (closer than the sum of radii plus a pixel) merge into
-  // one blob: neither is cleanly visible.
-  for (size_t i = 0; i < v.size(); ++i) {
-    if (!v[i].in_front || v[i].occluded) continue;
-    for (size_t j = i + 1; j < v.size(); ++j) {
-      if (!v[j].in_front || v[j].occluded) continue;
-      const double lim = v[i].radius_px + v[j].radius_px + 1.0;
-      if ((v[i].px - v[j].px).squaredNorm() < lim * lim) v[i].merged = v[j].merged = true;
-    }
-  }
+  MarkMergedViews(&v);
   return v;
 }
 

@@ -41,6 +41,11 @@ struct MarkerView {
   bool visible() const { return in_front && !occluded && !merged; }
 };
 
+// Sets `merged` on the markers of one camera whose images touch (closer than the sum of
+// their radii plus a pixel): they merge into one blob, neither cleanly visible. Markers
+// not in front or occluded take no part.
+void MarkMergedViews(std::vector<MarkerView>* views);
+
 // Projects markers into a camera and decides visibility. `markers` may hold NaN points
 // (absent markers), which are never visible.
 std::vector<MarkerView> ViewMarkers(const Camera& cam, const std::vector<Eigen::Vector3d>& markers,

@@ -81,10 +81,32 @@ void WriteTruthFrames(const std::string& dir, const SynthTruth& t, const RenderO
   if (progress) progress(total, total);
 }
 
+void WriteMarkerTruth(const std::string& dir, const SynthTruth& t, const std::vector<std::string>& labels) {
+  const int F = int(t.views.size());
+  TrcWriteOptions to;
+  to.precision = 6;
+  WriteTrc((fs::path(dir) / "truth" / "markers.trc").string(), t.markers, to);
+  WriteMarkerSetJson((fs::path(dir) / "truth" / "markerset.json").string(), t.markerset);
+  std::string csv = "frame,camera,marker,x,y,depth,radius_px,in_front,occluded,merged\n";
+  char buf[200];
+  for (int f = 0; f < F; ++f)
+    for (size_t c = 0; c < t.views[f].size(); ++c)
+      for (size_t k = 0; k < t.views[f][c].size(); ++k) {
+        const MarkerView& v = t.views[f][c][k];
+        if (!v.in_front) continue;
+        const int n = std::snprintf(buf, sizeof(buf), "%d,%s,%s,%.6f,%.6f,%.5f,%.4f,%d,%d,%d\n", f,
+                                    t.rig.cameras[c].name.c_str(), labels.at(k).c_str(), v.px.x(),
+                                    v.px.y(), v.depth, v.radius_px, 1, v.occluded ? 1 : 0,
+                                    v.merged ? 1 : 0);
+        csv.append(buf, n);
+      }
+  WriteFileAtomic((fs::path(dir) / "truth" / "views.csv").string(), csv);
+}
+
 void WriteSynthSession(const std::string& dir, const SynthSessionOptions& o, const SynthTruth& t,
                        const SynthProgress& progress) {
   fs::create_directories(fs::path(dir) / "truth");
-  const int F = t.motion.num_frames, C = t.rig.size();
+  const int F = t.motion.num_frames;
   SessionInfo info;
   info.fps = t.fps();
   info.frame_count = F;
@@ -101,24 +123,7 @@ void WriteSynthSession(const std::string& dir, const SynthSessionOptions& o, con
   BvhWriteOptions bo;
   bo.precision = 10;
   WriteBvh((fs::path(dir) / "truth" / "motion.bvh").string(), t.skeleton, t.motion, bo);
-  TrcWriteOptions to;
-  to.precision = 6;
-  WriteTrc((fs::path(dir) / "truth" / "markers.trc").string(), t.markers, to);
-  WriteMarkerSetJson((fs::path(dir) / "truth" / "markerset.json").string(), t.markerset);
-  std::string csv = "frame,camera,marker,x,y,depth,radius_px,in_front,occluded,merged\n";
-  char buf[200];
-  for (int f = 0; f < F; ++f)
-    for (int c = 0; c < C; ++c)
-      for (size_t k = 0; k < t.views[f][c].size(); ++k) {
-        const MarkerView& v = t.views[f][c][k];
-        if (!v.in_front) continue;
-        const int n = std::snprintf(buf, sizeof(buf), "%d,%s,%s,%.6f,%.6f,%.5f,%.4f,%d,%d,%d\n", f,
-                                    t.rig.cameras[c].name.c_str(), t.markerset.markers[k].name.c_str(),
-                                    v.px.x(), v.px.y(), v.depth, v.radius_px, 1, v.occluded ? 1 : 0,
-                                    v.merged ? 1 : 0);
-        csv.append(buf, n);
-      }
-  WriteFileAtomic((fs::path(dir) / "truth" / "views.csv").string(), csv);
+  WriteMarkerTruth(dir, t, t.markerset.Labels());
   WriteSessionInfo(dir, info);
 }
 

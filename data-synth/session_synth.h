@@ -52,6 +52,9 @@ using SynthProgress = std::function<void(long done, long total)>;
 void WriteTruthFrames(const std::string& dir, const SynthTruth& truth, const RenderOptions& render,
                       const std::string& frame_ext, int png_compression, int threads,
                       const SynthProgress& progress = {});
+// Writes truth/markers.trc, truth/markerset.json and truth/views.csv (every visible
+// marker's image, LABELS[k] naming marker k).
+void WriteMarkerTruth(const std::string& dir, const SynthTruth& truth, const std::vector<std::string>& labels);
 // Writes session.json, rig.json, truth/ and (if asked) frames/.
 void WriteSynthSession(const std::string& dir, const SynthSessionOptions& opt, const SynthTruth& truth,
                        const SynthProgress& progress = {});

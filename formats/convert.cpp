@@ -19,9 +19,14 @@
 
 namespace mocap {
 
-FileKind KindOfPath(const std::string& path) {
+std::string LowerExtension(const std::string& path) {
   std::string e = std::filesystem::path(path).extension().string();
   for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+
+FileKind KindOfPath(const std::string& path) {
+  const std::string e = LowerExtension(path);
   if (e == ".bvh") return FileKind::kBvh;
   if (e == ".asf") return FileKind::kAsf;
   if (e == ".amc") return FileKind::kAmc;

@@ -11,6 +11,8 @@ namespace mocap {
 
 enum class FileKind { kBvh, kAsf, kAmc, kC3d, kTrc, kCsv, kUnknown };
 FileKind KindOfPath(const std::string& path);  // by extension, case-insensitive
+// The extension with its dot, lower-cased: "a/B.C3D" -> ".c3d" ("" when none).
+std::string LowerExtension(const std::string& path);
 bool IsMotionKind(FileKind k);
 bool IsMarkerKind(FileKind k);
 

@@ -1,7 +1,6 @@
 // Motion files by extension (see motion_io.h).
 #include "retarget/motion_io.h"
 
-#include <cctype>
 #include <filesystem>
 
 #include "core/error.h"
@@ -11,13 +10,6 @@ namespace mocap {
 
 namespace fs = std::filesystem;
 
-namespace {
-std::string Ext(const std::string& p) {
-  std::string e = fs::path(p).extension().string();
-  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return e;
-}
-}  // namespace
 
 MotionWriteOptions ParseMotionWriteOptions(const std::string& units, char up, const std::string& order) {
   MotionWriteOptions o;
@@ -40,7 +32,7 @@ MotionWriteOptions ParseMotionWriteOptions(const std::string& units, char up, co
 }
 
 void WriteMotion(const std::string& path, const Skeleton& skel, const Motion& motion, const MotionWriteOptions& o) {
-  const std::string e = Ext(path);
+  const std::string e = LowerExtension(path);
   if (e == ".bvh") return WriteBvh(path, skel, motion, o.bvh);
   if (e == ".amc") {
     AsfSkeleton asf;
@@ -55,7 +47,7 @@ void WriteMotion(const std::string& path, const Skeleton& skel, const Motion& mo
 
 void ReadMotion(const std::string& path, Skeleton* skel, Motion* motion, const std::string& asf_path,
                 const BvhOptions& bvh) {
-  const std::string e = Ext(path);
+  const std::string e = LowerExtension(path);
   if (e == ".bvh") {
     BvhFile f = ReadBvh(path, bvh);
     *skel = std::move(f.skeleton);

@@ -11,6 +11,19 @@
 namespace mocap::cli {
 namespace {
 
+// The rendering options that the performance and recorded-take commands share.
+void AddRenderOptions(CLI::App* app, synth::RenderOptions* render, std::string* frame_ext,
+                      bool* no_frames, int* threads) {
+  app->add_option("--marker-diameter", render->marker_diameter, "metres")->capture_default_str();
+  app->add_option("--noise", render->noise_sigma, "sensor noise, grey levels")->capture_default_str();
+  app->add_option("--reflections", render->reflections, "static reflections per camera")
+      ->capture_default_str();
+  app->add_option("--flicker", render->flicker, "relative marker flicker")->capture_default_str();
+  app->add_option("--format", *frame_ext, "frame files: png or pgm")->capture_default_str();
+  app->add_flag("--no-frames", *no_frames, "write the truth and rig only, no frames");
+  app->add_option("--threads", *threads, "worker threads (0: one per core)")->capture_default_str();
+}
+
 struct SynthArgs {
   synth::SynthSessionOptions o;
   std::string out, rig = "studio-8";
@@ -29,14 +42,7 @@ Runner SetupPerformance(CLI::App* app, const std::string& kind) {
   app->add_option("--fps", a->o.performance.fps, "frames per second")->capture_default_str();
   app->add_option("--rig", a->rig, "studio-8, studio-N or ring:N[:WxH][:fisheye]")->capture_default_str();
   app->add_option("--seed", a->seed, "random seed")->capture_default_str();
-  app->add_option("--marker-diameter", a->o.render.marker_diameter, "metres")->capture_default_str();
-  app->add_option("--noise", a->o.render.noise_sigma, "sensor noise, grey levels")->capture_default_str();
-  app->add_option("--reflections", a->o.render.reflections, "static reflections per camera")
-      ->capture_default_str();
-  app->add_option("--flicker", a->o.render.flicker, "relative marker flicker")->capture_default_str();
-  app->add_option("--format", a->o.frame_ext, "frame files: png or pgm")->capture_default_str();
-  app->add_flag("--no-frames", a->no_frames, "write the truth and rig only, no frames");
-  app->add_option("--threads", a->o.threads, "worker threads (0: one per core)")->capture_default_str();
+  AddRenderOptions(app, &a->o.render, &a->o.frame_ext, &a->no_frames, &a->o.threads);
   return [a] {
     synth::SynthSessionOptions o = a->o;
     o.rig = synth::ParseRigSpec(a->rig);
@@ -78,14 +84,7 @@ Runner SetupRecorded(CLI::App* app) {
   app->add_option("--up", a->o.placement.up, "the recording's up axis: z or y")->capture_default_str();
   app->add_flag("--no-centre", a->no_centre, "keep the recording's floor position (default: centred)");
   app->add_option("--seed", a->seed, "random seed of the sensor noise")->capture_default_str();
-  app->add_option("--marker-diameter", a->o.render.marker_diameter, "metres")->capture_default_str();
-  app->add_option("--noise", a->o.render.noise_sigma, "sensor noise, grey levels")->capture_default_str();
-  app->add_option("--reflections", a->o.render.reflections, "static reflections per camera")
-      ->capture_default_str();
-  app->add_option("--flicker", a->o.render.flicker, "relative marker flicker")->capture_default_str();
-  app->add_option("--format", a->o.frame_ext, "frame files: png or pgm")->capture_default_str();
-  app->add_flag("--no-frames", a->no_frames, "write the truth and rig only, no frames");
-  app->add_option("--threads", a->o.threads, "worker threads (0: one per core)")->capture_default_str();
+  AddRenderOptions(app, &a->o.render, &a->o.frame_ext, &a->no_frames, &a->o.threads);
   return [a] {
     synth::RecordedSessionOptions o = a->o;
     o.rig = synth::ParseRigSpec(a->rig);

@@ -12,6 +12,7 @@
 #include "core/parallel.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
+#include "formats/convert.h"
 #include "formats/markers_csv.h"
 #include "formats/session.h"
 #include "formats/trc.h"
@@ -28,16 +29,9 @@ bool DemoOptions::IsValid(std::string* e) const {
   return true;
 }
 
-namespace {
-std::string Ext(const std::string& p) {
-  std::string e = fs::path(p).extension().string();
-  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return e;
-}
-}  // namespace
 
 void WriteMarkers(const std::string& path, const MarkerTrajectories& m) {
-  const std::string e = Ext(path);
+  const std::string e = LowerExtension(path);
   if (e == ".c3d") return WriteC3d(path, m);
   if (e == ".trc") return WriteTrc(path, m);
   if (e == ".csv") return WriteMarkersCsv(path, m);
@@ -45,7 +39,7 @@ void WriteMarkers(const std::string& path, const MarkerTrajectories& m) {
 }
 
 MarkerTrajectories ReadMarkers(const std::string& path) {
-  const std::string e = Ext(path);
+  const std::string e = LowerExtension(path);
   if (e == ".c3d") return ReadC3d(path);
   if (e == ".trc") return ReadTrc(path);
   if (e == ".csv") return ReadMarkersCsv(path);
@@ -67,17 +61,7 @@ void ApplyDropouts(synth::SynthTruth* t, double fraction, uint64_t seed) {
       auto& v = t->views[f][c];
       for (size_t k = 0; k < v.size(); ++k)
         if (v[k].in_front && !v[k].occluded && uniform(f, c, k) < fraction) v[k].occluded = true;
-      // The same rule as synth::ViewMarkers: images closer than the sum of the radii plus
-      // a pixel merge.
-      for (auto& m : v) m.merged = false;
-      for (size_t i = 0; i < v.size(); ++i) {
-        if (!v[i].in_front || v[i].occluded) continue;
-        for (size_t j = i + 1; j < v.size(); ++j) {
-          if (!v[j].in_front || v[j].occluded) continue;
-          const double lim = v[i].radius_px + v[j].radius_px + 1.0;
-          if ((v[i].px - v[j].px).squaredNorm() < lim * lim) v[i].merged = v[j].merged = true;
-        }
-      }
+      synth::MarkMergedViews(&v);
     }
 }
 

@@ -19,6 +19,7 @@
 #include "formats/asf_amc.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
+#include "formats/convert.h"
 #include "formats/image_io.h"
 #include "formats/rig_json.h"
 #include "formats/trc.h"
@@ -42,7 +43,7 @@ std::string Lower(std::string s) {
   for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   return s;
 }
-std::string Ext(const std::string& p) { return Lower(fs::path(p).extension().string()); }
+std::string Ext(const std::string& p) { return LowerExtension(p); }
 
 // Marker frame index for a session frame, by time.
 int MapFrame(int frame, double from_fps, double to_fps, int to_frames) {
