@@ -19,7 +19,7 @@ class UsageError : public Error {
 };
 
 inline std::string AtLine(const std::string& file, long line) {
-  return file + ":" + std::to_string(line) + ": ";
+  return file + ":" + std::to_string(line < 1 ? 1 : line) + ": ";  // an empty file's line 1
 }
 inline std::string AtByte(const std::string& file, long long offset) {
   return file + ": byte " + std::to_string(offset) + ": ";

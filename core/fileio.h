@@ -9,6 +9,11 @@ namespace mocap {
 // Reads a whole file; throws Error naming the file when it cannot.
 std::string ReadFile(const std::string& path);
 // Writes `data` to `path` atomically (temp file + rename); throws Error on failure.
+// Through a symbolic link the file it points to is replaced; an existing file keeps its
+// permissions, and one this process may not write is refused.
 void WriteFileAtomic(const std::string& path, std::string_view data);
+// Installs SIGINT/SIGTERM/SIGHUP handlers that remove the temporary files of writes in
+// progress, then end the process by the signal as before.
+void RemoveTempFilesOnSignal();
 
 }  // namespace mocap

@@ -23,4 +23,46 @@ int MarkerTrajectories::Find(const std::string& label) const {
   return -1;
 }
 
+namespace {
+std::string PrefixOf(const std::string& label) {
+  const size_t c = label.rfind(':');
+  return c == std::string::npos ? std::string() : label.substr(0, c);
+}
+}  // namespace
+
+std::vector<std::string> SubjectsOf(const MarkerTrajectories& m, const MarkerSet& set) {
+  std::vector<std::string> subjects;
+  for (const std::string& l : m.labels) {
+    bool known = false;
+    for (const MarkerDef& d : set.markers) known = known || d.name == StripSubjectPrefix(l);
+    if (!known) continue;
+    const std::string p = PrefixOf(l);
+    bool seen = false;
+    for (const std::string& s : subjects) seen = seen || s == p;
+    if (!seen) subjects.push_back(p);
+  }
+  return subjects;
+}
+
+MarkerTrajectories SelectSubject(const MarkerTrajectories& m, const std::string& subject) {
+  std::vector<int> keep;
+  std::vector<std::string> names;
+  for (int k = 0; k < m.num_markers(); ++k)
+    if (PrefixOf(m.labels[k]) == subject) {
+      keep.push_back(k);
+      names.push_back(m.labels[k]);
+    }
+  MarkerTrajectories out;
+  out.fps = m.fps;
+  out.Resize(m.num_frames, names);
+  for (int f = 0; f < m.num_frames; ++f)
+    for (size_t j = 0; j < keep.size(); ++j) {
+      const size_t from = m.index(f, keep[j]), to = out.index(f, int(j));
+      out.points[to] = m.points[from];
+      if (from < m.residual.size()) out.residual[to] = m.residual[from];
+      if (from < m.cameras.size()) out.cameras[to] = m.cameras[from];
+    }
+  return out;
+}
+
 }  // namespace mocap

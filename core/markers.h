@@ -31,6 +31,13 @@ struct MarkerTrajectories {
   int Find(const std::string& label) const;  // exact or after a subject prefix; -1 if none
 };
 
+struct MarkerSet;
+// The subjects whose markers of SET the trajectories hold, in order of first appearance:
+// the prefix of "Jane:LFWT" ("Jane"), "" for labels without one.
+std::vector<std::string> SubjectsOf(const MarkerTrajectories& m, const MarkerSet& set);
+// One subject's markers: the labels with that prefix ("" for none), the prefix kept.
+MarkerTrajectories SelectSubject(const MarkerTrajectories& m, const std::string& subject);
+
 inline Eigen::Vector3d MissingPoint() {
   const double n = std::nan("");
   return Eigen::Vector3d(n, n, n);

@@ -360,11 +360,32 @@ AmcMotion ParseAmc(std::string_view text, const std::string& path, const AsfSkel
   for (size_t b = 0; b < asf.bones.size(); ++b)
     for (size_t d = 0; d < asf.bones[b].dofs.size(); ++d)
       if (IsRotation(asf.bones[b].dofs[d])) scale[first[b] + d] = ang;
+  // A frame must give every bone that has dofs. In a :FULLY-SPECIFIED file (what every
+  // writer we know says) a missing line is an error at the frame; otherwise the bone
+  // keeps its previous frame's values (zero in the first frame).
+  bool fully_specified = false;
+  long frame_line = 0;
+  auto check_frame = [&](bool at_end) {
+    if (!in_frame) return;
+    for (size_t b = 0; b <= asf.bones.size(); ++b) {
+      const size_t n = b == 0 ? asf.root_order.size() : asf.bones[b - 1].dofs.size();
+      if (n == 0 || seen[b]) continue;
+      const std::string name = b == 0 ? std::string("root") : asf.bones[b - 1].name;
+      if (fully_specified)
+        throw Error(AtLine(path, frame_line) + "frame " + std::to_string(expect - 1) + " has no line for bone '" +
+                    name + "'" + (at_end ? " (the file ends inside it)" : ""));
+      if (m.num_frames < 2) continue;
+      const size_t at = b == 0 ? 0 : size_t(first[b - 1]);
+      double* cur = m.values.data() + size_t(m.num_frames - 1) * m.num_values + at;
+      std::copy(cur - m.num_values, cur - m.num_values + n, cur);
+    }
+  };
   while (lr.Next(&line, &ln)) {
     const std::string_view t = Trim(line);
     if (t.empty() || t[0] == '#') continue;
     if (t[0] == ':') {
       const std::string k = Lower(t);
+      if (k == ":fully-specified") fully_specified = true;
       if (k == ":degrees" || k == ":radians") {
         if (m.num_frames > 0) throw Error(AtLine(path, ln) + k + " after the first frame");
         ang = k == ":degrees" ? kPi / 180.0 : 1.0;
@@ -379,6 +400,8 @@ AmcMotion ParseAmc(std::string_view text, const std::string& path, const AsfSkel
     SplitWhitespace(t, &w);
     long fno;
     if (w.size() == 1 && ParseInt(w[0], &fno)) {
+      check_frame(false);
+      frame_line = ln;
       if (m.num_frames > 0 && fno != expect)
         throw Error(AtLine(path, ln) + "frame " + std::to_string(fno) + " where " +
                     std::to_string(expect) + " was expected");
@@ -408,6 +431,7 @@ AmcMotion ParseAmc(std::string_view text, const std::string& path, const AsfSkel
       v[i] *= scale[at + i];
     }
   }
+  check_frame(true);
   return m;
 }
 

@@ -212,6 +212,15 @@ BvhFile ParseBvh(std::string_view text, const std::string& path, const BvhOption
   double* v = out.motion.values.data();
   size_t k = 0;
   int c = 0;
+  // Each frame is one line: a line with another count of values is an error at that line
+  // (values shifted from one line to the next would otherwise land in the wrong channels).
+  long on_line = 0;
+  auto end_line = [&] {
+    if (on_line != 0 && on_line != nch)
+      throw Error(AtLine(path, lineno) + "frame " + std::to_string((k - 1) / std::max(nch, 1)) + " has " +
+                  std::to_string(on_line) + " values, the hierarchy has " + std::to_string(nch) + " channels");
+    on_line = 0;
+  };
   while (b < e) {
     const char ch = *b;
     if (ch == ' ' || ch == '\t' || ch == '\r') {
@@ -219,6 +228,7 @@ BvhFile ParseBvh(std::string_view text, const std::string& path, const BvhOption
       continue;
     }
     if (ch == '\n') {
+      end_line();
       ++lineno;
       ++b;
       continue;
@@ -234,9 +244,11 @@ BvhFile ParseBvh(std::string_view text, const std::string& path, const BvhOption
       q = r.ptr;
     }
     v[k++] = x * mul[c];
+    ++on_line;
     if (++c == nch) c = 0;
     b = q;
   }
+  end_line();
   if (!text.empty() && text.back() == '\n') --lineno;  // name the last line, not the one after
   if (k < total)
     throw Error(AtLine(path, lineno) + "file ends after " + std::to_string(k) + " of " +
@@ -275,8 +287,9 @@ std::string BvhToString(const Skeleton& skel_in, const Motion& motion_in, const 
   if (!(motion_in.frame_time > 0)) throw Error("BVH writer: frame time must be positive");
   Skeleton skel = skel_in;
   Motion motion = motion_in;
-  if (opt.order) ReorderRotations(*opt.order, &skel, &motion);
   ChangeAxes(FileFromWorld(opt.up), opt.file_units_per_metre, &skel, &motion);
+  // After the change of axes, so that the order names the file's channel letters.
+  if (opt.order) ReorderRotations(*opt.order, &skel, &motion);
 
   // Depth-first order from the roots, whatever order the joints are stored in.
   const int n = skel.num_joints();

@@ -10,6 +10,7 @@
 #include <cstring>
 
 #include "core/error.h"
+#include "core/warn.h"
 #include "core/fileio.h"
 #include "formats/text.h"
 
@@ -253,7 +254,9 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
       r.Need(prm.data, prm.count() * size_t(std::abs(prm.type)), "a parameter's values");
       P.list.push_back(std::move(prm));
     }
-    if (off <= 0) break;  // 0 marks the last record
+    if (off == 0) break;  // 0 marks the last record
+    if (off < 0)
+      r.Fail(q, "parameter " + name + ": the pointer to the next record points backwards (" + std::to_string(off) + ")");
     p = q + size_t(off);
   }
   for (const Param& prm : P.list) {
@@ -262,17 +265,22 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
   }
 
   // Point section layout; parameters win over the header where both exist.
-  const double scale = P.Real("POINT", "SCALE", h_scale);
-  if (!std::isfinite(scale)) r.Fail(12, "POINT:SCALE is not a finite number");
+  const Param* scale_param = P.Find("POINT", "SCALE");
+  const size_t scale_at = scale_param && scale_param->type != -1 ? scale_param->data : 12;
+  double scale = P.Real("POINT", "SCALE", h_scale);
+  if (!std::isfinite(scale)) r.Fail(scale_at, "POINT:SCALE is not a finite number");
+  if (scale == 0) {
+    // Integer data would all read as 0; float data needs the scale only for residuals.
+    if (!(h_scale < 0)) r.Fail(scale_at, "POINT:SCALE is 0, so integer point data cannot be scaled");
+    out.warnings.push_back("POINT:SCALE is 0; the header's scale " + std::to_string(h_scale) + " (float data) is used");
+    scale = h_scale;
+  }
   if (P.Has("POINT", "SCALE") && (scale < 0) != (h_scale < 0))
     out.warnings.push_back("header and POINT:SCALE disagree on integer/float data");
   out.point_scale = scale;
   out.float_data = scale < 0;
   const double abs_scale = std::abs(scale);
-  const long npoints = P.Count("POINT", "USED", h_points);
-  if (npoints != h_points)
-    out.warnings.push_back("header says " + std::to_string(h_points) + " points, POINT:USED " +
-                           std::to_string(npoints));
+  long npoints = P.Count("POINT", "USED", h_points);
   double rate = P.Real("POINT", "RATE", h_rate);
   if (!(rate > 0 && std::isfinite(rate))) rate = h_rate;
   if (!(rate > 0 && std::isfinite(rate) && rate < 1e7)) r.Fail(20, "frame rate is not a positive number");
@@ -312,8 +320,20 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
   const size_t data_at = size_t(data_block - 1) * 512;
   if (data_at > bytes.size()) r.Fail(16, "data start block " + std::to_string(data_block) + " lies past the end of the file");
   const size_t word = out.float_data ? 4 : 2;
-  const size_t frame_bytes = (size_t(npoints) * 4 + size_t(analog_words)) * word;
   long claimed = h_last >= h_first ? h_last - h_first + 1 : 0;
+  if (npoints != h_points) {
+    // The header and POINT:USED disagree: take the count whose frames fit in the file
+    // (POINT:USED when both or neither do).
+    auto fits = [&](long n) {
+      const size_t fb = (size_t(n) * 4 + size_t(analog_words)) * word;
+      return fb == 0 || (bytes.size() - data_at) / fb >= size_t(std::max(claimed, 1L));
+    };
+    const bool used_fits = fits(npoints), header_fits = fits(h_points);
+    out.warnings.push_back("header says " + std::to_string(h_points) + " points, POINT:USED " +
+                           std::to_string(npoints) + (header_fits && !used_fits ? "; the header's count is used" : ""));
+    if (header_fits && !used_fits) npoints = h_points;
+  }
+  const size_t frame_bytes = (size_t(npoints) * 4 + size_t(analog_words)) * word;
   if (P.Has("POINT", "FRAMES")) claimed = P.Count("POINT", "FRAMES", claimed);
   if (P.Has("TRIAL", "ACTUAL_START_FIELD") && P.Has("TRIAL", "ACTUAL_END_FIELD")) {
     const auto s = P.Numbers("TRIAL", "ACTUAL_START_FIELD"), e = P.Numbers("TRIAL", "ACTUAL_END_FIELD");
@@ -425,7 +445,11 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
   return out;
 }
 
-C3dFile ReadC3dFile(const std::string& path) { return ParseC3d(ReadFile(path), path); }
+C3dFile ReadC3dFile(const std::string& path) {
+  C3dFile f = ParseC3d(ReadFile(path), path);
+  for (const std::string& w : f.warnings) Warn(path + ": " + w);
+  return f;
+}
 MarkerTrajectories ReadC3d(const std::string& path) { return ReadC3dFile(path).markers; }
 
 // ---------------------------------------------------------------------------------

@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/fileio.h"
+#include "core/warn.h"
 #include "formats/asf_amc.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
@@ -54,6 +55,14 @@ std::string Fmt(const char* f, double v) {
   char b[64];
   std::snprintf(b, sizeof(b), f, v);
   return b;
+}
+
+bool SameFile(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  const auto pa = std::filesystem::weakly_canonical(a, ec);
+  if (ec) return false;
+  const auto pb = std::filesystem::weakly_canonical(b, ec);
+  return !ec && pa == pb;
 }
 
 std::string AsfFor(const std::string& amc, const ConvertOptions& opt) {
@@ -111,14 +120,28 @@ std::string ConvertFile(const std::string& in, const std::string& out, const Con
   if (IsMotionKind(ki)) {
     if (!IsMotionKind(ko) || ko == FileKind::kAsf)
       throw UsageError("a motion converts to .bvh or .amc (with its .asf), not " + out);
+    // An AMC output's ASF: OUT.asf, or --skeleton when that does not name the input's ASF.
+    std::string asf_path;
+    if (ko == FileKind::kAmc) {
+      const std::string in_asf = ki == FileKind::kAmc ? AsfFor(in, opt) : std::string();
+      asf_path = opt.skeleton;
+      if (asf_path.empty() || ki == FileKind::kAmc) asf_path = std::filesystem::path(out).replace_extension(".asf").string();
+      for (const std::string& i : {in, in_asf})
+        if (!i.empty() && SameFile(asf_path, i))
+          throw UsageError(out + ": its skeleton " + asf_path + " would replace the input " + i +
+                           "; write the AMC under another name");
+    }
     LoadedMotion L = LoadMotion(in, opt);
-    if (opt.order) ReorderRotations(*opt.order, &L.skel, &L.motion);
+    // A BVH output takes the order in its own axes (BvhWriteOptions::order); an AMC's
+    // rotations are re-expressed in the Z-up world's.
+    if (opt.order && ko == FileKind::kAmc) ReorderRotations(*opt.order, &L.skel, &L.motion);
     if (opt.fps) L.motion = ResampleMotion(L.skel, L.motion, *opt.fps);
     if (ko == FileKind::kBvh) {
       BvhWriteOptions wo;
       if (!opt.units.empty()) wo.file_units_per_metre = ParseUnitsPerMetre(opt.units);
       if (opt.up) wo.up = *opt.up;
       if (opt.precision > 0) wo.precision = opt.precision;
+      wo.order = opt.order;
       WriteBvh(out, L.skel, L.motion, wo);
     } else {
       AsfConvertOptions ao;
@@ -132,12 +155,6 @@ std::string ConvertFile(const std::string& in, const std::string& out, const Con
       AsfSkeleton asf;
       AmcMotion amc;
       MotionToAsfAmc(L.skel, L.motion, ao, &asf, &amc);
-      std::string asf_path = opt.skeleton;
-      if (asf_path.empty() || asf_path == in) {
-        std::filesystem::path p(out);
-        p.replace_extension(".asf");
-        asf_path = p.string();
-      }
       WriteAsf(asf_path, asf);
       WriteAmc(out, asf, amc, opt.precision > 0 ? opt.precision : 8);
       sum << "skeleton " << asf_path << ", ";
@@ -150,35 +167,45 @@ std::string ConvertFile(const std::string& in, const std::string& out, const Con
   if (opt.order) throw UsageError("--order applies to motions, not marker files");
   C3dFile c3d;
   const bool from_c3d = ki == FileKind::kC3d;
-  if (from_c3d) c3d = ReadC3dFile(in);
-  else if (ki == FileKind::kTrc) c3d.markers = ReadTrc(in);
-  else c3d.markers = ReadMarkersCsv(in);
+  if (from_c3d) {
+    c3d = ReadC3dFile(in);
+  } else if (ki == FileKind::kTrc) {
+    TrcReadInfo info;
+    c3d.markers = ParseTrc(ReadFile(in), in, &info);
+    for (const std::string& w : info.warnings) Warn(in + ": " + w);
+    c3d.first_frame = info.first_frame;
+  }
+  else {
+    c3d.markers = ReadMarkersCsv(in);
+  }
   MarkerTrajectories& m = c3d.markers;
   bool analog_dropped = false;
   if (opt.fps) {
+    // The first frame keeps its time: frame n at (n - 1) / rate.
+    c3d.first_frame = 1 + int(std::lround((c3d.first_frame - 1) * *opt.fps / m.fps));
     m = ResampleMarkers(m, *opt.fps);
     analog_dropped = c3d.analog.num_channels() > 0;
     c3d.analog = C3dAnalog();
   }
   if (opt.up && *opt.up == 'Y') m = YUp(m);
   std::string units = opt.units;
-  if (units.empty()) units = (from_c3d && c3d.point_units == "m") ? "m" : "mm";
+  // Millimetres by default; a C3D in metres stays in metres as C3D (its float data).
+  if (units.empty()) units = (from_c3d && c3d.point_units == "m" && ko == FileKind::kC3d) ? "m" : "mm";
   if (ko == FileKind::kC3d) {
     if (units != "mm" && units != "m") throw UsageError("C3D units are mm or m");
     C3dWriteOptions wo;
     wo.units = units;
     wo.descriptions = c3d.descriptions;
     wo.analog = c3d.analog.num_channels() > 0 ? &c3d.analog : nullptr;
-    if (from_c3d) {
-      wo.residual_scale = std::abs(c3d.point_scale);
-      wo.first_frame = std::max(1, c3d.first_frame);
-    }
+    if (from_c3d) wo.residual_scale = std::abs(c3d.point_scale);
+    wo.first_frame = std::max(1, c3d.first_frame);
     WriteC3d(out, m, wo);
   } else if (ko == FileKind::kTrc) {
     if (units != "mm" && units != "m" && units != "cm") throw UsageError("TRC units are mm, cm or m");
     TrcWriteOptions wo;
     wo.units = units;
     if (opt.precision > 0) wo.precision = opt.precision;
+    wo.first_frame = c3d.first_frame;
     WriteTrc(out, m, wo);
   } else {
     if (units != "mm" && units != "m") throw UsageError("CSV units are mm or m");
@@ -291,7 +318,7 @@ std::string DescribeFile(const std::string& path, const std::string& skeleton) {
       break;
     }
     case FileKind::kC3d: {
-      const C3dFile f = ReadC3dFile(path);
+      const C3dFile f = ParseC3d(ReadFile(path), path);  // its warnings are listed below
       o << "format:   C3D, " << f.processor << ", " << (f.float_data ? "float" : "integer") << " data, POINT:SCALE "
         << Fmt("%g", f.point_scale) << ", POINT:UNITS " << f.point_units << "\nfirst frame: " << f.first_frame
         << "\n";

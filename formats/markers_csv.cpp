@@ -52,6 +52,9 @@ std::string Quote(const std::string& s) {
 }
 }  // namespace
 
+// A frame's time step may differ from the median step by this fraction of it.
+constexpr double kCsvStepTolerance = 0.25;
+
 MarkerTrajectories ParseMarkersCsv(std::string_view text, const std::string& path) {
   LineReader lr(text);
   std::string_view line;
@@ -86,6 +89,7 @@ MarkerTrajectories ParseMarkersCsv(std::string_view text, const std::string& pat
   const size_t nm = labels.size();
   std::vector<Eigen::Vector3d> pts;
   std::vector<double> times;
+  std::vector<long> lines;
   while (lr.Next(&line, &ln)) {
     if (Trim(line).empty()) continue;
     if (!SplitCsv(line, &f)) throw Error(AtLine(path, ln) + "unterminated quote");
@@ -99,6 +103,7 @@ MarkerTrajectories ParseMarkersCsv(std::string_view text, const std::string& pat
     if (!ParseDouble(f[1], &t)) throw Error(AtLine(path, ln) + "bad time '" + f[1] + "'");
     if (!times.empty() && !(t > times.back())) throw Error(AtLine(path, ln) + "time does not increase");
     times.push_back(t);
+    lines.push_back(ln);
     if (times.size() > 100000000) throw Error(AtLine(path, ln) + "too many rows");
     for (size_t k = 0; k < nm; ++k) {
       Eigen::Vector3d p;
@@ -117,10 +122,19 @@ MarkerTrajectories ParseMarkersCsv(std::string_view text, const std::string& pat
   MarkerTrajectories m;
   m.fps = 120.0;
   if (times.size() >= 2) {
+    // Every step must be within kCsvStepTolerance of the median step (printed times
+    // jitter; a pause or a dropped row must not be squeezed out); the rate is that of
+    // the mean step.
     std::vector<double> d;
     for (size_t i = 1; i < times.size(); ++i) d.push_back(times[i] - times[i - 1]);
     std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-    m.fps = 1.0 / d[d.size() / 2];
+    const double median = d[d.size() / 2];
+    for (size_t i = 1; i < times.size(); ++i)
+      if (std::abs(times[i] - times[i - 1] - median) > kCsvStepTolerance * median)
+        throw Error(AtLine(path, lines[i]) + "the time steps by " + std::to_string(times[i] - times[i - 1]) +
+                    " s where the other rows step by " + std::to_string(median) +
+                    " s: the rows are not evenly spaced");
+    m.fps = double(times.size() - 1) / (times.back() - times.front());
     // Rates are nearly always whole numbers; undo the rounding of printed times.
     if (std::abs(m.fps - std::round(m.fps)) < 1e-3 * m.fps) m.fps = std::round(m.fps);
   }

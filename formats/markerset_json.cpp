@@ -4,6 +4,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "formats/text.h"
 #include "core/error.h"
 #include "core/fileio.h"
 
@@ -16,7 +17,9 @@ MarkerSet ParseMarkerSetJson(const std::string& text, const std::string& path) {
   try {
     j = json::parse(text);
   } catch (const json::parse_error& e) {
-    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + e.what());
+    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + ShortJsonMessage(e.what()));
+  } catch (const json::exception& e) {  // a number out of range
+    throw Error(path + ": invalid JSON: " + ShortJsonMessage(e.what()));
   }
   if (!j.is_object() || j.value("format", "") != "mocap-markerset/1")
     throw Error(path + ": not a marker set (format \"mocap-markerset/1\" expected)");
@@ -31,6 +34,8 @@ MarkerSet ParseMarkerSetJson(const std::string& text, const std::string& path) {
     MarkerDef d;
     d.name = m["name"];
     d.segment = m.value("segment", "");
+    if (!d.segment.empty() && !m.contains("offset"))
+      throw Error(where + "'" + d.name + "' rides on '" + d.segment + "' but has no 'offset' (3 numbers, metres)");
     if (m.contains("offset")) {
       const json& o = m["offset"];
       if (!o.is_array() || o.size() != 3) throw Error(where + "'offset' must be 3 numbers");
@@ -43,6 +48,7 @@ MarkerSet ParseMarkerSetJson(const std::string& text, const std::string& path) {
     if (ms.Find(d.name) >= 0) throw Error(where + "duplicate marker '" + d.name + "'");
     ms.markers.push_back(d);
   }
+  if (ms.markers.empty()) throw Error(path + ": the marker set has no markers");
   return ms;
 }
 

@@ -3,6 +3,7 @@
 
 #include <cmath>
 
+#include "formats/text.h"
 #include "core/error.h"
 #include "core/fileio.h"
 
@@ -41,7 +42,9 @@ RigFile ParseRigJson(const std::string& text, const std::string& path) {
   try {
     j = json::parse(text);
   } catch (const json::parse_error& e) {
-    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + e.what());
+    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + ShortJsonMessage(e.what()));
+  } catch (const json::exception& e) {  // a number out of range
+    throw Error(path + ": invalid JSON: " + ShortJsonMessage(e.what()));
   }
   if (!j.is_object()) throw Error(path + ": not a JSON object");
   if (j.contains("format") && j["format"] != "mocap-rig/1")
@@ -60,36 +63,42 @@ RigFile ParseRigJson(const std::string& text, const std::string& path) {
   for (size_t i = 0; i < cams.size(); ++i) {
     const json& c = cams[i];
     const std::string where = path + ": camera " + std::to_string(i) + ": ";
-    if (!c.is_object()) throw Error(where + "not an object");
-    Camera cam;
-    cam.name = c.value("name", "cam" + std::to_string(i));
-    if (c.contains("serial") && c["serial"].is_string()) cam.serial = c["serial"];
-    Intrinsics& K = cam.intrinsics;
-    const double w = Num(c, "width", where), h = Num(c, "height", where);
-    if (w < 1 || h < 1 || w > 100000 || h > 100000 || w != std::floor(w) || h != std::floor(h))
-      throw Error(where + "width/height must be whole numbers from 1 to 100000");
-    K.width = static_cast<int>(w);
-    K.height = static_cast<int>(h);
-    const std::string model = c.value("model", "pinhole-radtan");
-    if (!ParseLensModel(model, &K.model))
-      throw Error(where + "unknown lens model '" + model + "' (pinhole-radtan or fisheye-kb)");
-    K.fx = Num(c, "fx", where);
-    K.fy = Num(c, "fy", where);
-    K.cx = Num(c, "cx", where);
-    K.cy = Num(c, "cy", where);
-    if (K.fx <= 0 || K.fy <= 0) throw Error(where + "fx and fy must be positive");
-    K.dist.fill(0.0);
-    if (c.contains("dist")) {
-      size_t n = 0;
-      Vec(c, "dist", 0, static_cast<size_t>(K.NumDist()), K.dist.data(), &n, where);
+    try {
+      if (!c.is_object()) throw Error(where + "not an object");
+      for (const char* k : {"name", "model"})
+        if (c.contains(k) && !c[k].is_string()) throw Error(where + "'" + k + "' must be a string");
+      Camera cam;
+      cam.name = c.value("name", "cam" + std::to_string(i));
+      if (c.contains("serial") && c["serial"].is_string()) cam.serial = c["serial"];
+      Intrinsics& K = cam.intrinsics;
+      const double w = Num(c, "width", where), h = Num(c, "height", where);
+      if (w < 1 || h < 1 || w > 100000 || h > 100000 || w != std::floor(w) || h != std::floor(h))
+        throw Error(where + "width/height must be whole numbers from 1 to 100000");
+      K.width = static_cast<int>(w);
+      K.height = static_cast<int>(h);
+      const std::string model = c.value("model", "pinhole-radtan");
+      if (!ParseLensModel(model, &K.model))
+        throw Error(where + "unknown lens model '" + model + "' (pinhole-radtan or fisheye-kb)");
+      K.fx = Num(c, "fx", where);
+      K.fy = Num(c, "fy", where);
+      K.cx = Num(c, "cx", where);
+      K.cy = Num(c, "cy", where);
+      if (K.fx <= 0 || K.fy <= 0) throw Error(where + "fx and fy must be positive");
+      K.dist.fill(0.0);
+      if (c.contains("dist")) {
+        size_t n = 0;
+        Vec(c, "dist", 0, static_cast<size_t>(K.NumDist()), K.dist.data(), &n, where);
+      }
+      cam.has_pose = c.contains("rvec") || c.contains("tvec");
+      if (cam.has_pose) {
+        Vec(c, "rvec", 3, 3, cam.pose.rvec.data(), nullptr, where);
+        Vec(c, "tvec", 3, 3, cam.pose.tvec.data(), nullptr, where);
+      }
+      if (rf.rig.Find(cam.name) >= 0) throw Error(where + "duplicate camera name '" + cam.name + "'");
+      rf.rig.cameras.push_back(cam);
+    } catch (const json::exception& e) {  // a key of the wrong type
+      throw Error(where + ShortJsonMessage(e.what()));
     }
-    cam.has_pose = c.contains("rvec") || c.contains("tvec");
-    if (cam.has_pose) {
-      Vec(c, "rvec", 3, 3, cam.pose.rvec.data(), nullptr, where);
-      Vec(c, "tvec", 3, 3, cam.pose.tvec.data(), nullptr, where);
-    }
-    if (rf.rig.Find(cam.name) >= 0) throw Error(where + "duplicate camera name '" + cam.name + "'");
-    rf.rig.cameras.push_back(cam);
   }
   for (auto it = j.begin(); it != j.end(); ++it)
     if (it.key() != "format" && it.key() != "cameras") rf.extra[it.key()] = it.value();

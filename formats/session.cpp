@@ -23,7 +23,9 @@ SessionInfo ReadSessionInfo(const std::string& dir) {
   try {
     j = json::parse(ReadFile(path));
   } catch (const json::parse_error& e) {
-    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + e.what());
+    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + ShortJsonMessage(e.what()));
+  } catch (const json::exception& e) {  // a number out of range
+    throw Error(path + ": invalid JSON: " + ShortJsonMessage(e.what()));
   }
   if (!j.is_object()) throw Error(path + ": not a JSON object");
   if (j.value("format", "") != "mocap-session/1")

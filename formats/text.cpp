@@ -76,4 +76,14 @@ bool ParseInt(std::string_view s, long* v) {
   return r.ec == std::errc() && r.ptr == s.data() + s.size();
 }
 
+std::string ShortJsonMessage(std::string_view what) {
+  if (StartsWith(what, "[json.exception.")) {
+    const size_t close = what.find("] ");
+    if (close != std::string_view::npos) what.remove_prefix(close + 2);
+  }
+  constexpr size_t kMax = 200;
+  if (what.size() <= kMax) return std::string(what);
+  return std::string(what.substr(0, kMax)) + "...";
+}
+
 }  // namespace mocap

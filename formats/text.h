@@ -24,6 +24,9 @@ bool StartsWith(std::string_view s, std::string_view p);
 void SplitFields(std::string_view s, char sep, std::vector<std::string_view>* out);
 void SplitWhitespace(std::string_view s, std::vector<std::string_view>* out);
 // Strict parsers: the whole (trimmed) field must be a finite number.
+// A JSON library's message made fit for one error line: without its "[json.exception...]"
+// tag, and cut short (it may quote a whole long string it was reading).
+std::string ShortJsonMessage(std::string_view what);
 bool ParseDouble(std::string_view s, double* v);
 bool ParseInt(std::string_view s, long* v);
 

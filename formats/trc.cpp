@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/fileio.h"
+#include "core/warn.h"
 #include "formats/text.h"
 
 namespace mocap {
@@ -25,6 +26,7 @@ double UnitScale(std::string_view u, const std::string& path, long line) {
 }  // namespace
 
 MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcReadInfo* info) {
+  if (StartsWith(text, "\xEF\xBB\xBF")) text.remove_prefix(3);  // UTF-8 byte order mark
   LineReader lr(text);
   std::string_view line;
   long ln = 0;
@@ -133,7 +135,14 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
       m.residual[i] = 0.0f;
     }
   }
-  if (info) info->units = units;
+  if (info) {
+    info->units = units;
+    long first;
+    if (!rows.empty()) {
+      SplitFields(rows[0].text, '\t', &f);
+      if (ParseInt(Trim(f[0]), &first) && first >= 0 && first < 1000000000) info->first_frame = int(first);
+    }
+  }
   return m;
 }
 
@@ -141,7 +150,12 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path) {
   return ParseTrc(text, path, nullptr);
 }
 
-MarkerTrajectories ReadTrc(const std::string& path) { return ParseTrc(ReadFile(path), path); }
+MarkerTrajectories ReadTrc(const std::string& path) {
+  TrcReadInfo info;
+  MarkerTrajectories m = ParseTrc(ReadFile(path), path, &info);
+  for (const std::string& w : info.warnings) Warn(path + ": " + w);
+  return m;
+}
 
 std::string TrcToString(const MarkerTrajectories& m, const std::string& file_name,
                         const TrcWriteOptions& opt) {
@@ -151,8 +165,9 @@ std::string TrcToString(const MarkerTrajectories& m, const std::string& file_nam
   char buf[256];
   o += "PathFileType\t4\t(X/Y/Z)\t" + file_name + "\n";
   o += "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n";
-  std::snprintf(buf, sizeof(buf), "%.6g\t%.6g\t%d\t%d\t%s\t%.6g\t1\t%d\n", m.fps, m.fps, m.num_frames,
-                m.num_markers(), opt.units.c_str(), m.fps, m.num_frames);
+  const int first = std::max(0, opt.first_frame);
+  std::snprintf(buf, sizeof(buf), "%.6g\t%.6g\t%d\t%d\t%s\t%.6g\t%d\t%d\n", m.fps, m.fps, m.num_frames,
+                m.num_markers(), opt.units.c_str(), m.fps, first, m.num_frames);
   o += buf;
   o += "Frame#\tTime";
   for (std::string l : m.labels) {
@@ -166,7 +181,7 @@ std::string TrcToString(const MarkerTrajectories& m, const std::string& file_nam
   }
   o += "\n\n";
   for (int f = 0; f < m.num_frames; ++f) {
-    std::snprintf(buf, sizeof(buf), "%d\t%.6f", f + 1, f / m.fps);
+    std::snprintf(buf, sizeof(buf), "%d\t%.6f", first + f, (first - 1 + f) / m.fps);
     o += buf;
     for (int k = 0; k < m.num_markers(); ++k) {
       if (!m.valid(f, k)) {

@@ -12,12 +12,14 @@ namespace mocap {
 struct TrcWriteOptions {
   std::string units = "mm";  // "mm" or "m"
   int precision = 5;         // digits after the decimal point
+  int first_frame = 1;       // Frame# and OrigDataStartFrame of the first row (Time (n-1)/rate)
 };
 
 // What a read noticed besides the data (for `mocap info`).
 struct TrcReadInfo {
   std::string units;                  // the Units key as written
   std::vector<std::string> warnings;  // disagreements the reader worked around
+  int first_frame = 1;                // the first row's Frame#
 };
 
 MarkerTrajectories ReadTrc(const std::string& path);

@@ -9,6 +9,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 
+#include "formats/text.h"
 #include "core/error.h"
 #include "core/fileio.h"
 #include "formats/bvh.h"
@@ -331,7 +332,9 @@ MotionGraph LoadMotionGraph(const std::string& path) {
   try {
     j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
-    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "not JSON: " + e.what());
+    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "not JSON: " + ShortJsonMessage(e.what()));
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(path + ": not JSON: " + ShortJsonMessage(e.what()));
   }
   MotionGraph g;
   try {

@@ -6,6 +6,7 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <random>
 #include <sstream>
@@ -39,11 +40,14 @@ std::vector<Eigen::Vector2d> ReadPathFile(const std::string& file) {
     if (const auto h = line.find('#'); h != std::string::npos) line.resize(h);
     std::replace(line.begin(), line.end(), ',', ' ');
     std::istringstream ls(line);
-    double x, y;
-    if (!(ls >> x)) continue;  // blank line
-    std::string rest;
-    if (!(ls >> y) || (ls >> rest) || !std::isfinite(x) || !std::isfinite(y))
-      throw Error(AtLine(file, n) + "expected two numbers \"x y\" (metres)");
+    std::string sx, sy, rest;
+    if (!(ls >> sx)) continue;  // blank line
+    double x = 0, y = 0;
+    char* end = nullptr;
+    const bool ok_x = (x = std::strtod(sx.c_str(), &end), end && *end == '\0');
+    const bool ok_y = (ls >> sy) && (y = std::strtod(sy.c_str(), &end), end && *end == '\0');
+    if (!ok_x || !ok_y || (ls >> rest) || !std::isfinite(x) || !std::isfinite(y))
+      throw Error(AtLine(file, n) + "expected two finite numbers \"x y\" (metres)");
     pts.push_back({x, y});
   }
   if (pts.size() < 2) throw Error(file + ": a path needs at least two points");

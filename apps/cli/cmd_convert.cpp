@@ -23,12 +23,12 @@ Runner SetupConvert(CLI::App* app) {
                   "output lengths: mm, cm, m, in or file units per metre (BVH default cm; C3D/TRC/CSV mm)");
   app->add_option("--up", a->up, "output up axis: Y (BVH/ASF default, OpenSim) or Z");
   app->add_option("--order", a->order, "re-express every joint's rotations in this order (XYZ ... ZYX)");
-  app->add_option("--fps", a->fps, "resample to this frame rate (motions by quaternion slerp)");
+  CLI::Option* fps = app->add_option("--fps", a->fps, "resample to this frame rate (motions by quaternion slerp)");
   app->add_option("--in-units", a->opt.in_units, "length unit of a BVH input (default cm)");
   app->add_option("--in-up", a->in_up, "up axis of a BVH or ASF/AMC input (default Y)");
   app->add_option("--amc-fps", a->opt.amc_fps, "frame rate of an AMC input (default 120)");
   app->add_option("--precision", a->opt.precision, "significant digits (BVH/AMC) or decimals (TRC/CSV)");
-  return [a] {
+  return [a, fps] {
     ConvertOptions o = a->opt;
     if (!a->order.empty()) {
       EulerOrder e;
@@ -42,11 +42,11 @@ Runner SetupConvert(CLI::App* app) {
     };
     if (!a->up.empty()) o.up = axis(a->up, "--up");
     o.in_up = axis(a->in_up, "--in-up");
-    if (a->fps != 0) {
-      if (!(a->fps > 0)) throw UsageError("--fps must be positive");
+    if (fps->count() > 0) {
+      RequireRate(a->fps, "--fps");
       o.fps = a->fps;
     }
-    if (!(o.amc_fps > 0)) throw UsageError("--amc-fps must be positive");
+    RequireRate(o.amc_fps, "--amc-fps");
     std::cout << ConvertFile(a->in, a->out, o) << "\n";
     return 0;
   };

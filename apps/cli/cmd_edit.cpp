@@ -44,7 +44,7 @@ struct FileArgs {
     else if (up == "Y" || up == "y") o.up = 'Y';
     else throw UsageError("--up must be Y or Z");
     o.skeleton = skeleton;
-    if (!(amc_fps > 0)) throw UsageError("--amc-fps must be positive");
+    RequireRate(amc_fps, "--amc-fps");
     o.amc_fps = amc_fps;
     return o;
   }
@@ -138,7 +138,7 @@ Runner SetupResample(CLI::App* app) {
   return [a] {
     RequireFile(a->in, "input");
     RequireOutput(a->out);
-    if (!(a->fps > 0)) throw UsageError("--fps must be positive");
+    RequireRate(a->fps, "--fps");
     Validate(a->r, "resample");
     Report rep;
     if (IsMarkerFile(a->in)) {
@@ -316,12 +316,16 @@ Runner SetupBlend(CLI::App* app) {
   app->add_option("IN", a->in, "two motions (.bvh, .amc) with the same skeleton: A then B")->required()->expected(2);
   app->add_option("--out", a->out, "output .bvh")->required();
   app->add_option("--window", a->b.window, "blend window, frames")->capture_default_str();
-  app->add_option("--window-seconds", a->window_seconds, "blend window in seconds (overrides --window)");
+  CLI::Option* window_seconds =
+      app->add_option("--window-seconds", a->window_seconds, "blend window in seconds (overrides --window)");
   app->add_flag("--no-align", a->no_align, "keep B where it is (no floor alignment of its root)");
   app->add_flag("--time-align", a->b.time_align, "time-align the window (dynamic time warping) before blending");
   app->add_option("--ease", a->b.ease, "smooth (C1) or linear")->capture_default_str();
   a->files.Add(app, true);
-  return [a] {
+  return [a, window_seconds] {
+    const bool by_seconds = window_seconds->count() > 0;
+    if (by_seconds && !(std::isfinite(a->window_seconds) && a->window_seconds > 0))
+      throw UsageError("blend: --window-seconds must be a positive number of seconds");
     for (const auto& p : a->in) RequireFile(p, "input");
     RequireOutput(a->out);
     const auto opt = a->files.Options();
@@ -329,9 +333,13 @@ Runner SetupBlend(CLI::App* app) {
     const edit::MotionFile B = edit::ReadMotionFile(a->in[1], opt);
     if (A.skeleton.num_channels() != B.skeleton.num_channels() || A.skeleton.num_joints() != B.skeleton.num_joints())
       throw Error(a->in[1] + ": its skeleton differs from " + a->in[0] + "'s");
+    if (std::abs(A.motion.frame_time - B.motion.frame_time) > 1e-6 * A.motion.frame_time)
+      throw Error(a->in[1] + ": its frame rate (" + FormatNumber(1 / B.motion.frame_time) + " Hz) differs from " +
+                  a->in[0] + "'s (" + FormatNumber(1 / A.motion.frame_time) +
+                  " Hz); resample it first: mocap edit resample");
     edit::BlendOptions b = a->b;
     b.align_root = !a->no_align;
-    if (a->window_seconds > 0) b.window = std::max(1, static_cast<int>(std::lround(a->window_seconds / A.motion.frame_time)));
+    if (by_seconds) b.window = std::max(1, static_cast<int>(std::lround(a->window_seconds / A.motion.frame_time)));
     Validate(b, "blend");
     edit::BlendSummary s;
     const Motion out = edit::BlendMotions(A.skeleton, A.motion, B.motion, b, &s);

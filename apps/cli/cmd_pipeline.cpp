@@ -1,5 +1,7 @@
 // `mocap detect`, `mocap reconstruct` and `mocap solve`: the pipeline's stages on files.
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <filesystem>
 #include <mutex>
 #include <iostream>
@@ -11,6 +13,7 @@
 #include "core/body_model.h"
 #include "core/parallel.h"
 #include "formats/bvh.h"
+#include "formats/convert.h"
 #include "formats/image_io.h"
 #include "formats/markerset_json.h"
 #include "formats/rig_json.h"
@@ -87,6 +90,7 @@ Runner SetupDetect(CLI::App* app) {
   return [a] {
     Validate(a->o, "detect");
     RequireDir(a->session, "session");
+    if (!a->report.empty()) RequireOutputOutsideSession(a->report, a->session);
     const SessionInfo info = ReadSessionInfo(a->session);
     if (!SessionHasFrames(a->session, info)) throw Error(a->session + ": the session has no frames/ to detect in");
     const Detections det = DetectSessionFrames(a->session, info, a->o, a->threads);
@@ -158,10 +162,16 @@ Runner SetupReconstruct(CLI::App* app) {
   return [a] {
     Validate(a->o, "reconstruct");
     RequireDir(a->session, "session");
-    if (!a->report_html.empty()) RequireOutput(a->report_html);
-    RequireOutput(a->out);
-    const SessionInfo info = ReadSessionInfo(a->session);
     const std::string rig_path = a->rig.empty() ? (fs::path(a->session) / "rig.json").string() : a->rig;
+    for (const std::string* o : {&a->out, &a->report, &a->report_html}) {
+      if (o->empty()) continue;
+      RequireOutput(*o);
+      RequireOutputOutsideSession(*o, a->session);
+      if (SamePath(*o, rig_path)) throw UsageError(*o + ": the output would replace the calibration it reads");
+      if (!a->markerset.empty() && SamePath(*o, a->markerset))
+        throw UsageError(*o + ": the output would replace the marker set it reads");
+    }
+    const SessionInfo info = ReadSessionInfo(a->session);
     RequireFile(rig_path, "rig");
     const Rig file_rig = ReadRigJson(rig_path).rig;
     // The rig in the session's camera order; every camera must be calibrated.
@@ -205,8 +215,34 @@ Runner SetupReconstruct(CLI::App* app) {
   };
 }
 
+// A solve whose marker residual exceeds this, or with more than this share of outlier
+// samples, gets a warning: a matched subject fits within a few millimetres.
+constexpr double kPoorFitRmsM = 0.02;
+constexpr double kPoorFitOutlierShare = 0.05;
+
+// The take's markers for one subject: the one --subject names, or the only one there is.
+MarkerTrajectories ReadSubjectMarkers(const std::string& path, const MarkerSet& ms, const std::string& subject) {
+  const MarkerTrajectories m = ReadMarkers(path);
+  const std::vector<std::string> subjects = SubjectsOf(m, ms);
+  auto list = [&] {
+    std::string s;
+    for (const std::string& n : subjects) s += (s.empty() ? "" : ", ") + (n.empty() ? "(no prefix)" : "'" + n + "'");
+    return s;
+  };
+  if (!subject.empty()) {
+    if (std::find(subjects.begin(), subjects.end(), subject) == subjects.end())
+      throw Error(path + ": no markers of subject '" + subject + "'" +
+                  (subjects.empty() ? std::string() : " (subjects there: " + list() + ")"));
+    return SelectSubject(m, subject);
+  }
+  if (subjects.size() > 1)
+    throw Error(path + ": it holds the markers of " + std::to_string(subjects.size()) + " subjects (" + list() +
+                "); choose one with --subject");
+  return m;
+}
+
 struct SolveArgs {
-  std::string in, out, skeleton, markerset, report, calibrate, subject_bvh, subject_markers;
+  std::string in, out, skeleton, markerset, report, calibrate, subject_bvh, subject_markers, subject_name;
   std::string solver = "analytic", units = "cm", order;
   char up = 'Y';
   bool lock_feet = false;
@@ -221,6 +257,8 @@ Runner SetupSolve(CLI::App* app) {
   app->add_option("--out", a->out, "motion to write (.bvh, or .amc with its .asf beside)")->required();
   app->add_option("--skeleton", a->skeleton, "skeleton (.bvh); default: the built-in one");
   app->add_option("--markerset", a->markerset, "marker set (.json); default: cmu-41");
+  app->add_option("--subject", a->subject_name,
+                  "the subject to solve when the file holds several (its label prefix, as in Jane:LFWT)");
   app->add_option("--calibrate", a->calibrate,
                   "range-of-motion trial (starting in a T-pose) to calibrate the subject from first");
   app->add_option("--tpose-seconds", a->subject.tpose_seconds, "length of the trial's opening T-pose")
@@ -245,6 +283,11 @@ Runner SetupSolve(CLI::App* app) {
     Validate(a->feet, "solve");
     RequireFile(a->in, "marker file");
     RequireOutput(a->out);
+    for (const std::string& o : {a->out, a->subject_bvh}) {  // checked before the solve
+      const std::string e = LowerExtension(o);
+      if (!o.empty() && e != ".bvh" && e != ".amc")
+        throw UsageError(o + ": unsupported motion file type '" + e + "' (.bvh or .amc)");
+    }
     MotionWriteOptions wo = ParseMotionWriteOptions(a->units, a->up, a->order);
     MarkerSet ms;
     Skeleton sk;
@@ -252,9 +295,16 @@ Runner SetupSolve(CLI::App* app) {
     Report rep;
     if (!a->calibrate.empty()) {
       RequireFile(a->calibrate, "range-of-motion trial");
-      const MarkerTrajectories rom = ReadMarkers(a->calibrate);
+      const MarkerTrajectories rom = ReadSubjectMarkers(a->calibrate, ms, a->subject_name);
       SubjectSummary ss;
-      const Subject subj = CalibrateSubject(sk, ms, rom, a->subject, &ss);
+      Subject subj;
+      try {
+        subj = CalibrateSubject(sk, ms, rom, a->subject, &ss);
+      } catch (const UsageError&) {
+        throw;
+      } catch (const Error& e) {
+        throw Error(a->calibrate + ": " + e.what());
+      }
       sk = subj.skeleton;
       ms = subj.markerset;
       rep.Add("calibrate", "template scale", ss.template_scale, "ratio");
@@ -274,11 +324,32 @@ Runner SetupSolve(CLI::App* app) {
       }
       if (!a->subject_markers.empty()) WriteMarkerSetJson(a->subject_markers, ms);
     }
-    const MarkerTrajectories m = ReadMarkers(a->in);
+    const MarkerTrajectories m = ReadSubjectMarkers(a->in, ms, a->subject_name);
     IKSummary s;
     Progress p("solving", m.num_frames);
-    Motion motion = SolveIK(sk, ms, m, a->o, &s, [&](long d, long) { p.Update(d); });
+    Motion motion;
+    try {
+      motion = SolveIK(sk, ms, m, a->o, &s, [&](long d, long) { p.Update(d); });
+    } catch (const UsageError&) {
+      throw;
+    } catch (const Error& e) {
+      throw Error(a->in + ": " + e.what());
+    }
     p.Done();
+    if (s.frames > 0 && s.skipped_frames == s.frames)
+      throw Error(a->in + ": no frame has enough of the marker set's markers to solve (all " +
+                  std::to_string(s.frames) + " skipped)");
+    {
+      // A fit this poor means the skeleton or the marker set does not match the subject.
+      const double samples = s.mean_markers * (s.frames - s.skipped_frames);
+      const double outlier_share = samples > 0 ? s.outlier_samples / samples : 0;
+      if (s.rms_residual_m > kPoorFitRmsM || outlier_share > kPoorFitOutlierShare)
+        std::cerr << "warning: " << a->in << ": the skeleton fits the markers poorly (residual "
+                  << FormatNumber(std::round(1000 * s.rms_residual_m * 10) / 10) << " mm RMS, "
+                  << FormatNumber(std::round(1000 * outlier_share) / 10) << "% of the samples further than "
+                  << FormatNumber(1000 * a->o.outlier_distance)
+                  << " mm): the skeleton or marker set may not match the subject (see --calibrate)\n";
+    }
     rep.Add("solve", "frames", s.frames, "count");
     rep.Add("solve", "frames skipped (too few markers)", s.skipped_frames, "count");
     rep.Add("solve", "markers per frame", s.mean_markers, "count");

@@ -11,6 +11,7 @@
 
 #include "apps/cli/command.h"
 #include "core/error.h"
+#include "core/fileio.h"
 
 namespace mocap::cli {
 
@@ -58,6 +59,10 @@ int main(int argc, char** argv) {
   CLI::App app{"mocap: optical motion capture from camera rig to skeleton animation"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "mocap 0.1.0");
+  // Usage errors read like every other error: one "error: ..." line, then a pointer to help.
+  app.failure_message([](const CLI::App*, const CLI::Error& e) {
+    return "error: " + std::string(e.what()) + "\nRun with --help for more information.\n";
+  });
   Runner runner;
   std::map<std::string, CLI::App*> groups;
   auto group_app = [&](const std::string& g) {
@@ -81,6 +86,7 @@ int main(int argc, char** argv) {
     auto r = std::make_shared<Runner>(c->setup(sub));
     sub->final_callback([r, &runner] { runner = *r; });
   }
+  mocap::RemoveTempFilesOnSignal();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

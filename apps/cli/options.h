@@ -2,7 +2,10 @@
 // paths, and the output conventions (summary on stdout, --report JSON).
 #pragma once
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <sstream>
 #include <string>
 
 #include "core/error.h"
@@ -21,6 +24,46 @@ inline void RequireOutput(const std::string& p) {
   const auto parent = std::filesystem::path(p).parent_path();
   if (!parent.empty() && !std::filesystem::is_directory(parent))
     throw Error(p + ": output folder " + parent.string() + " does not exist");
+}
+// An output must not replace one of the command's inputs (editing a motion file in place
+// is allowed where a command says so; a session's own files never are).
+inline bool SamePath(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  const auto pa = std::filesystem::weakly_canonical(a, ec);
+  if (ec) return false;
+  const auto pb = std::filesystem::weakly_canonical(b, ec);
+  return !ec && pa == pb;
+}
+// Refuses an output that is one of SESSION's inputs: session.json, rig.json (unless the
+// command writes the session's calibration), detections.csv, anything under frames/,
+// truth/ or store/, or the folder itself.
+inline void RequireOutputOutsideSession(const std::string& out, const std::string& session,
+                                        bool may_write_rig_json = false) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path o = fs::weakly_canonical(out, ec);
+  if (ec) return;
+  const fs::path s = fs::weakly_canonical(session, ec);
+  if (ec) return;
+  if (o == s) throw UsageError(out + ": the output would replace the session folder " + session);
+  for (const char* f : {"session.json", "rig.json", "detections.csv"})
+    if (o == s / f && !(may_write_rig_json && std::string(f) == "rig.json")) throw UsageError(out + ": the output would replace the session's own " + f);
+  for (const char* d : {"frames", "truth", "store"}) {
+    const fs::path dir = s / d;
+    auto mismatch = std::mismatch(dir.begin(), dir.end(), o.begin(), o.end());
+    if (mismatch.first == dir.end())
+      throw UsageError(out + ": the output would be written into the session's " + d + "/ folder");
+  }
+}
+// A frame rate given on the command line: a finite positive number of frames per second.
+inline void RequireRate(double fps, const std::string& flag) {
+  if (!(std::isfinite(fps) && fps > 0 && fps <= 1e6))
+    throw UsageError(flag + " must be a frame rate in frames per second (0 < fps <= 1e6)");
+}
+inline std::string FormatNumber(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
 }
 template <typename Opt>
 void Validate(const Opt& o, const std::string& what) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <map>
+#include <sstream>
 
 #include "core/error.h"
 #include "formats/bvh.h"
@@ -77,16 +78,23 @@ TEST(Bvh, WritingInEveryOrderKeepsWorldPositions) {
     BvhWriteOptions w;
     w.order = EulerOrder(o);
     w.precision = 17;
-    const BvhFile g = ParseBvh(BvhToString(f.skeleton, f.motion, w), "out.bvh");
+    const std::string text = BvhToString(f.skeleton, f.motion, w);
+    const BvhFile g = ParseBvh(text, "out.bvh");
     EXPECT_LE(MaxBvhDiff(f, g), kSamePosition);
-    for (const Joint& j : g.skeleton.joints) {
+    // The order names the file's channel letters (this file is Y up).
+    std::istringstream in(text);
+    std::string line;
+    int joints_with_rotations = 0;
+    while (std::getline(in, line)) {
+      if (line.find("CHANNELS") == std::string::npos) continue;
       std::string rots;
-      for (Channel c : j.channels)
-        if (IsRotation(c)) rots += char('X' + ChannelAxis(c));
-      if (!rots.empty()) {
-        EXPECT_EQ(rots, EulerOrderName(EulerOrder(o)));
-      }
+      for (size_t at = line.find("rotation"); at != std::string::npos; at = line.find("rotation", at + 1))
+        rots += line[at - 1];
+      if (rots.empty()) continue;
+      ++joints_with_rotations;
+      EXPECT_EQ(rots, EulerOrderName(EulerOrder(o))) << line;
     }
+    EXPECT_GT(joints_with_rotations, 0);
   }
 }
 

@@ -7,6 +7,7 @@
 #include "core/fileio.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
+#include "formats/trc.h"
 #include "test_util.h"
 
 namespace mocap {
@@ -71,6 +72,103 @@ TEST(Cli, ErrorsAndUsage) {
   EXPECT_EQ(r.status, 2) << r.out;
   r = RunCli("convert");
   EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_EQ(r.out.rfind("error: ", 0), 0u) << r.out;  // usage errors read like the others
+}
+
+// A tiny Y-up BVH, 3 frames at 100 Hz.
+const char* kTinyBvh =
+    "HIERARCHY\nROOT a\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+    "  End Site\n  {\n    OFFSET 0 10 0\n  }\n}\nMOTION\nFrames: 3\nFrame Time: 0.01\n"
+    "0 90 0 10 20 30\n1 90 0 11 21 31\n2 90 0 12 22 32\n";
+
+TEST(Cli, OutputsNeverReplaceInputs) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  testing::TempDir tmp("cli-inputs");
+  // AMC to AMC: the input's ASF is read, the output's goes beside the output.
+  std::filesystem::copy_file(data + "/cmu/01.asf", tmp / "s.asf");
+  std::filesystem::copy_file(data + "/cmu/01_01.amc", tmp / "m.amc");
+  const std::string asf_before = ReadFile(tmp / "s.asf");
+  Result r = RunCli("convert " + tmp / "m.amc " + tmp / "out.amc --skeleton " + tmp / "s.asf");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(ReadFile(tmp / "s.asf"), asf_before);
+  EXPECT_TRUE(std::filesystem::exists(tmp / "out.asf"));
+  // In place, the output's ASF would be the input's: refused.
+  std::filesystem::copy_file(data + "/cmu/01.asf", tmp / "m.asf");
+  r = RunCli("convert " + tmp / "m.amc " + tmp / "m.amc");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_EQ(ReadFile(tmp / "m.asf"), asf_before);
+}
+
+TEST(Cli, OrderNamesTheFileAxesAndRatesAreChecked) {
+  testing::TempDir tmp("cli-order");
+  WriteFileAtomic(tmp / "t.bvh", kTinyBvh);
+  Result r = RunCli("convert " + tmp / "t.bvh " + tmp / "o.bvh --order ZXY");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(ReadFile(tmp / "o.bvh").find("Zrotation Xrotation Yrotation"), std::string::npos);
+  r = RunCli("convert " + tmp / "t.bvh " + tmp / "o.bvh --order XYZ --up Z");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(ReadFile(tmp / "o.bvh").find("Xrotation Yrotation Zrotation"), std::string::npos);
+  for (const char* bad : {"0", "inf", "nan", "-5"}) {
+    r = RunCli("convert " + tmp / "t.bvh " + tmp / "r.bvh --fps " + bad);
+    EXPECT_EQ(r.status, 2) << bad << ": " << r.out;
+  }
+  // Blending clips of different rates is refused, naming the second clip.
+  r = RunCli("convert " + tmp / "t.bvh " + tmp / "t50.bvh --fps 50");
+  ASSERT_EQ(r.status, 0) << r.out;
+  r = RunCli("edit blend " + tmp / "t.bvh " + tmp / "t50.bvh --window 1 --out " + tmp / "b.bvh");
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.out.find("error: " + tmp / "t50.bvh: its frame rate (50 Hz)"), std::string::npos) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "b.bvh"));
+}
+
+TEST(Cli, ATakeWithTwoSubjectsNeedsOneChosen) {
+  testing::TempDir tmp("cli-subjects");
+  Result r = RunCli("synth walk --out " + tmp / "s --seconds 0.2 --no-frames");
+  ASSERT_EQ(r.status, 0) << r.out;
+  // The truth markers twice, as subjects A and B (B 2 m to the side).
+  const std::string trc = ReadFile(tmp / "s/truth/markers.trc");
+  MarkerTrajectories m = ParseTrc(trc, "markers.trc");
+  MarkerTrajectories two;
+  std::vector<std::string> labels;
+  for (const std::string& l : m.labels) labels.push_back("A:" + l);
+  for (const std::string& l : m.labels) labels.push_back("B:" + l);
+  two.fps = m.fps;
+  two.Resize(m.num_frames, labels);
+  const int K = m.num_markers();
+  for (int f = 0; f < m.num_frames; ++f)
+    for (int k = 0; k < K; ++k) {
+      two.at(f, k) = m.at(f, k);
+      two.at(f, K + k) = m.at(f, k) + Eigen::Vector3d(2, 0, 0);
+    }
+  WriteTrc(tmp / "two.trc", two);
+  r = RunCli("solve " + tmp / "two.trc --out " + tmp / "m.bvh");
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.out.find("2 subjects ('A', 'B'); choose one with --subject"), std::string::npos) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "m.bvh"));
+  r = RunCli("solve " + tmp / "two.trc --subject B --out " + tmp / "b.bvh");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const BvhFile b = ReadBvh(tmp / "b.bvh");
+  r = RunCli("solve " + tmp / "two.trc --subject A --out " + tmp / "a.bvh");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const BvhFile a = ReadBvh(tmp / "a.bvh");
+  // The root's X: B's 2 m further along (BVH Y-up centimetres keep X).
+  EXPECT_NEAR(b.motion.frame(0)[0] - a.motion.frame(0)[0], 2.0, 1e-3);
+}
+
+TEST(Cli, ReconstructRefusesToWriteOverTheSession) {
+  testing::TempDir tmp("cli-session");
+  Result r = RunCli("synth walk --out " + tmp / "s --seconds 0.1 --no-frames --rig ring:4:640x512");
+  ASSERT_EQ(r.status, 0) << r.out;
+  WriteFileAtomic(tmp / "s/detections.csv", "frame,camera,x,y\n0,cam0,10,10\n");
+  const std::string before = ReadFile(tmp / "s/detections.csv");
+  for (const char* out : {"s/detections.csv", "s/session.json", "s/rig.json", "s/truth/m.c3d"}) {
+    r = RunCli("reconstruct " + tmp / "s --out " + tmp / out);
+    EXPECT_EQ(r.status, 2) << out << ": " << r.out;
+    EXPECT_NE(r.out.find("would"), std::string::npos) << r.out;
+  }
+  r = RunCli("reconstruct " + tmp / "s --out " + tmp / "m.c3d --report " + tmp / "s/session.json");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_EQ(ReadFile(tmp / "s/detections.csv"), before);
 }
 
 }  // namespace

@@ -1,0 +1,262 @@
+// Damaged and unusual files that once read without a word: shifted BVH rows, AMC frames
+// missing a bone, corrupt C3D parameters, unevenly timed CSV rows. Each must now fail at
+// its place, or read what is there and warn.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <sys/stat.h>
+
+#include "core/error.h"
+#include "core/fileio.h"
+#include "core/markerset.h"
+#include "core/warn.h"
+#include "formats/asf_amc.h"
+#include "formats/bvh.h"
+#include "formats/c3d.h"
+#include "formats/markers_csv.h"
+#include "formats/markerset_json.h"
+#include "formats/trc.h"
+#include "test_util.h"
+
+namespace mocap {
+namespace {
+
+// Runs F and returns the message of the Error it throws ("" when it throws none).
+template <typename F>
+std::string ErrorOf(F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Collects warnings while alive.
+struct CaptureWarnings {
+  std::vector<std::string> got;
+  WarningSink old;
+  CaptureWarnings() {
+    old = SetWarningSink([this](const std::string& m) { got.push_back(m); });
+  }
+  ~CaptureWarnings() { SetWarningSink(old); }
+};
+
+const char* kTwoJoints =
+    "HIERARCHY\nROOT a\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xposition Yposition Zposition\n"
+    "  JOINT b\n  {\n    OFFSET 0 1 0\n    CHANNELS 2 Zrotation Xrotation\n"
+    "    End Site\n    {\n      OFFSET 0 1 0\n    }\n  }\n}\nMOTION\nFrames: 3\nFrame Time: 0.01\n";
+
+TEST(DamagedBvh, ARowWithTooFewValuesIsAnErrorAtItsLine) {
+  // Line 20 is one value short and line 21 one too long: the totals balance, but the
+  // values would shift into the wrong channels.
+  const std::string text = std::string(kTwoJoints) + "1 2 3 4 5\n1 2 3 4\n1 2 3 4 5 99\n";
+  const std::string e = ErrorOf([&] { ParseBvh(text, "shift.bvh"); });
+  EXPECT_NE(e.find("shift.bvh:20:"), std::string::npos) << e;
+  EXPECT_NE(e.find("has 4 values"), std::string::npos) << e;
+  // Blank lines between frames and a missing final newline are fine.
+  const BvhFile f = ParseBvh(std::string(kTwoJoints) + "1 2 3 4 5\n\n1 2 3 4 5\n1 2 3 4 5", "ok.bvh");
+  EXPECT_EQ(f.motion.num_frames, 3);
+}
+
+TEST(DamagedBvh, AnEmptyFileIsReportedAtLineOne) {
+  const std::string e = ErrorOf([&] { ParseBvh("", "empty.bvh"); });
+  EXPECT_NE(e.find("empty.bvh:1:"), std::string::npos) << e;
+}
+
+const char* kAsf =
+    ":version 1.10\n:name t\n:units\n  mass 1.0\n  length 1.0\n  angle deg\n:root\n"
+    "  order TX TY TZ RX RY RZ\n  axis XYZ\n  position 0 0 0\n  orientation 0 0 0\n"
+    ":bonedata\n  begin\n    id 1\n    name b\n    direction 0 1 0\n    length 1\n"
+    "    axis 0 0 0 XYZ\n    dof rx rz\n  end\n:hierarchy\n  begin\n    root b\n  end\n";
+
+TEST(DamagedAmc, AFullySpecifiedFrameWithoutABoneIsAnError) {
+  const AsfSkeleton asf = ParseAsf(kAsf, "t.asf");
+  const std::string amc =
+      ":FULLY-SPECIFIED\n:DEGREES\n1\nroot 1 2 3 0 0 0\nb 10 20\n2\nb 11 21\n3\nroot 1 2 3 0 0 0\nb 12 22\n";
+  const std::string e = ErrorOf([&] { ParseAmc(amc, "t.amc", asf); });
+  EXPECT_NE(e.find("t.amc:6:"), std::string::npos) << e;  // frame 2 starts at line 6
+  EXPECT_NE(e.find("no line for bone 'root'"), std::string::npos) << e;
+  // A file cut off inside its last frame.
+  const std::string cut = ":FULLY-SPECIFIED\n:DEGREES\n1\nroot 1 2 3 0 0 0\nb 10 20\n2\nroot 1 2 3 0 0 0\n";
+  const std::string e2 = ErrorOf([&] { ParseAmc(cut, "cut.amc", asf); });
+  EXPECT_NE(e2.find("ends inside"), std::string::npos) << e2;
+}
+
+TEST(DamagedAmc, WithoutFullySpecifiedAMissingBoneKeepsItsLastValues) {
+  const AsfSkeleton asf = ParseAsf(kAsf, "t.asf");
+  const AmcMotion m =
+      ParseAmc(":DEGREES\n1\nroot 1 2 3 0 0 0\nb 10 20\n2\nroot 4 5 6 0 0 0\n", "t.amc", asf);
+  ASSERT_EQ(m.num_frames, 2);
+  const double* f1 = m.values.data() + m.num_values;
+  EXPECT_DOUBLE_EQ(f1[0], 4.0);
+  EXPECT_NEAR(f1[6], Deg2Rad(10.0), 1e-15);  // b held from frame 1
+  EXPECT_NEAR(f1[7], Deg2Rad(20.0), 1e-15);
+}
+
+// A small float C3D, and the byte offsets of its parameters' values.
+std::string SmallC3d(int frames = 5) {
+  MarkerTrajectories m;
+  m.fps = 100;
+  m.Resize(frames, {"A", "B", "C"});
+  for (int f = 0; f < frames; ++f)
+    for (int k = 0; k < 3; ++k) {
+      m.at(f, k) = Eigen::Vector3d(0.1 * k, 0.01 * f, 1.0);
+      m.residual[m.index(f, k)] = 0.001f;
+    }
+  return C3dToBytes(m);
+}
+// Offset of the first byte of parameter NAME's record (its name length byte).
+size_t ParamRecord(const std::string& b, const std::string& name) {
+  const size_t pstart = size_t(uint8_t(b[0]) - 1) * 512;
+  size_t p = pstart + 4;
+  while (p + 2 < b.size()) {
+    const int n = std::abs(int(int8_t(b[p])));
+    if (n == 0) break;
+    if (b.compare(p + 2, n, name) == 0 && int8_t(b[p + 1]) > 0) return p;
+    int16_t off;
+    std::memcpy(&off, b.data() + p + 2 + n, 2);
+    if (off <= 0) break;
+    p = p + 2 + n + off;
+  }
+  ADD_FAILURE() << "no parameter " << name;
+  return 0;
+}
+size_t ParamData(const std::string& b, const std::string& name) {
+  const size_t p = ParamRecord(b, name);
+  const int n = std::abs(int(int8_t(b[p])));
+  const size_t q = p + 2 + n;
+  return q + 4 + uint8_t(b[q + 3]);
+}
+
+TEST(DamagedC3d, AZeroScaleOnIntegerDataIsAnErrorAtTheParameter) {
+  // The header's scale positive (integer data) and POINT:SCALE 0.
+  std::string b = SmallC3d();
+  const float one = 1, zero = 0;
+  std::memcpy(&b[12], &one, 4);
+  const size_t at = ParamData(b, "SCALE");
+  std::memcpy(&b[at], &zero, 4);
+  const std::string e = ErrorOf([&] { ParseC3d(b, "z.c3d"); });
+  EXPECT_NE(e.find("z.c3d: byte " + std::to_string(at)), std::string::npos) << e;
+  EXPECT_NE(e.find("POINT:SCALE is 0"), std::string::npos) << e;
+}
+
+TEST(DamagedC3d, AZeroScaleOnFloatDataFallsBackToTheHeaderAndWarns) {
+  std::string b = SmallC3d();
+  const float zero = 0;
+  std::memcpy(&b[ParamData(b, "SCALE")], &zero, 4);
+  const C3dFile f = ParseC3d(b, "z.c3d");
+  EXPECT_NEAR(f.markers.at(3, 1).x(), 0.1, 1e-7);
+  EXPECT_NEAR(f.markers.at(3, 1).y(), 0.03, 1e-7);
+  ASSERT_FALSE(f.warnings.empty());
+}
+
+TEST(DamagedC3d, APointCountThatDoesNotFitGivesWayToTheHeaders) {
+  std::string b = SmallC3d();
+  const int16_t used = -5;  // 65531 as unsigned
+  std::memcpy(&b[ParamData(b, "USED")], &used, 2);
+  const C3dFile f = ParseC3d(b, "u.c3d");
+  EXPECT_EQ(f.markers.num_markers(), 3);
+  EXPECT_EQ(f.markers.num_frames, 5);
+  EXPECT_NEAR(f.markers.at(4, 2).x(), 0.2, 1e-7);
+  ASSERT_FALSE(f.warnings.empty());
+  EXPECT_NE(f.warnings[0].find("header's count is used"), std::string::npos) << f.warnings[0];
+}
+
+TEST(DamagedC3d, ABackwardNextRecordPointerIsAnError) {
+  std::string b = SmallC3d();
+  const size_t p = ParamRecord(b, "USED");
+  const int n = std::abs(int(int8_t(b[p])));
+  const int16_t back = -8;
+  std::memcpy(&b[p + 2 + n], &back, 2);
+  const std::string e = ErrorOf([&] { ParseC3d(b, "n.c3d"); });
+  EXPECT_NE(e.find("n.c3d: byte " + std::to_string(p + 2 + n)), std::string::npos) << e;
+  EXPECT_NE(e.find("points backwards"), std::string::npos) << e;
+}
+
+TEST(DamagedC3d, ATruncatedFileIsReadAndWarnedOf) {
+  testing::TempDir tmp("c3d-trunc");
+  const std::string b = SmallC3d(400);
+  const size_t data_at = size_t(uint8_t(b[16]) | (uint8_t(b[17]) << 8)) * 512 - 512;
+  const size_t frame_bytes = 3 * 4 * 4;
+  WriteFileAtomic(tmp / "t.c3d", b.substr(0, data_at + 100 * frame_bytes + 7));
+  CaptureWarnings w;
+  const MarkerTrajectories m = ReadC3d(tmp / "t.c3d");
+  EXPECT_EQ(m.num_frames, 100);
+  ASSERT_EQ(w.got.size(), 1u);
+  EXPECT_NE(w.got[0].find("t.c3d: header claims 400 frames, file holds 100"), std::string::npos) << w.got[0];
+}
+
+TEST(DamagedCsv, UnevenTimeStepsAreAnErrorAtTheirLine) {
+  const std::string head = "frame,time_s,A_x_mm,A_y_mm,A_z_mm\n";
+  const std::string e = ErrorOf([&] {
+    ParseMarkersCsv(head + "0,0,1,2,3\n1,0.01,1,2,3\n2,0.02,1,2,3\n3,0.5,1,2,3\n4,0.51,1,2,3\n", "p.csv");
+  });
+  EXPECT_NE(e.find("p.csv:5:"), std::string::npos) << e;
+  // Printed times that jitter about an even clock give its rate.
+  const MarkerTrajectories m =
+      ParseMarkersCsv(head + "0,0,1,2,3\n1,0.011,1,2,3\n2,0.02,1,2,3\n3,0.031,1,2,3\n4,0.04,1,2,3\n", "j.csv");
+  EXPECT_DOUBLE_EQ(m.fps, 100.0);
+}
+
+TEST(DamagedTrc, AByteOrderMarkAndTheFirstFrameNumberAreRead) {
+  MarkerTrajectories m;
+  m.fps = 50;
+  m.Resize(3, {"A"});
+  for (int f = 0; f < 3; ++f) m.at(f, 0) = Eigen::Vector3d(0.001 * f, 0, 0);
+  TrcWriteOptions o;
+  o.first_frame = 100;
+  const std::string text = "\xEF\xBB\xBF" + TrcToString(m, "x.trc", o);
+  EXPECT_NE(text.find("\t100\t3\n"), std::string::npos);        // OrigDataStartFrame
+  EXPECT_NE(text.find("\n100\t1.980000\t"), std::string::npos);  // Frame# 100 at (100 - 1) / 50 s
+  TrcReadInfo info;
+  const MarkerTrajectories r = ParseTrc(text, "x.trc", &info);
+  EXPECT_EQ(r.num_frames, 3);
+  EXPECT_EQ(info.first_frame, 100);
+  EXPECT_NEAR(r.at(2, 0).x(), 0.002, 1e-12);
+}
+
+TEST(DamagedMarkerSet, AMarkerOnASegmentNeedsItsOffsetAndASetNeedsMarkers) {
+  const std::string e = ErrorOf([&] {
+    ParseMarkerSetJson(R"({"format":"mocap-markerset/1","markers":[{"name":"A","segment":"Hips"}]})", "m.json");
+  });
+  EXPECT_NE(e.find("m.json: marker 0: 'A' rides on 'Hips' but has no 'offset'"), std::string::npos) << e;
+  const std::string e2 =
+      ErrorOf([&] { ParseMarkerSetJson(R"({"format":"mocap-markerset/1","markers":[]})", "e.json"); });
+  EXPECT_NE(e2.find("e.json: the marker set has no markers"), std::string::npos) << e2;
+}
+
+TEST(Subjects, TwoSubjectsInOneTakeAreFoundAndSeparated) {
+  MarkerSet ms;
+  ms.markers = {{"LFWT", "Hips", {}}, {"RFWT", "Hips", {}}};
+  MarkerTrajectories m;
+  m.Resize(2, {"A:LFWT", "A:RFWT", "B:LFWT", "B:RFWT", "stray"});
+  for (int k = 0; k < 5; ++k) m.at(1, k) = Eigen::Vector3d(k, 0, 0);
+  EXPECT_EQ(SubjectsOf(m, ms), (std::vector<std::string>{"A", "B"}));
+  const MarkerTrajectories b = SelectSubject(m, "B");
+  ASSERT_EQ(b.labels, (std::vector<std::string>{"B:LFWT", "B:RFWT"}));
+  EXPECT_EQ(b.at(1, 1).x(), 3.0);
+  EXPECT_FALSE(b.valid(0, 0));
+}
+
+TEST(AtomicWrite, ThroughALinkTheTargetIsReplacedAndTheModeKept) {
+  testing::TempDir tmp("atomic");
+  WriteFileAtomic(tmp / "real.txt", "old");
+  ::chmod((tmp / "real.txt").c_str(), 0640);
+  std::filesystem::create_symlink("real.txt", tmp / "link.txt");
+  WriteFileAtomic(tmp / "link.txt", "new");
+  EXPECT_TRUE(std::filesystem::is_symlink(tmp / "link.txt"));
+  EXPECT_EQ(ReadFile(tmp / "real.txt"), "new");
+  struct stat st;
+  ASSERT_EQ(::stat((tmp / "real.txt").c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0640u);
+  for (const auto& e : std::filesystem::directory_iterator(tmp.str()))
+    EXPECT_EQ(e.path().string().find(".tmp"), std::string::npos) << e.path();
+}
+
+}  // namespace
+}  // namespace mocap
