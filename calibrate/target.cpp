@@ -67,10 +67,17 @@ cv::Mat ToGray(const Image& img) {
 bool DetectChessboard(const cv::Mat& gray, const TargetSpec& spec, BoardView* v) {
   std::vector<cv::Point2f> corners;
   const cv::Size pattern(spec.cols, spec.rows);
+  // OpenCV 4.6's quad detector can run for minutes on images full of square-like blobs
+  // that hold no such board (a ChArUco board, OpenCV issue 23558). The sector-based
+  // detector is not prone to it: the quad detector (whose corners, refined below, are
+  // OpenCV's reference) runs only where the sector-based one finds the board, and where
+  // it then fails, the sector-based corners are taken.
+  std::vector<cv::Point2f> sb;
+  if (!cv::findChessboardCornersSB(gray, pattern, sb, cv::CALIB_CB_NORMALIZE_IMAGE)) return false;
   if (!cv::findChessboardCorners(gray, pattern, corners,
                                  cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE |
-                                     cv::CALIB_CB_FAST_CHECK))  // images without the board: fast
-    return false;
+                                     cv::CALIB_CB_FAST_CHECK))
+    corners = sb;
   cv::cornerSubPix(gray, corners, cv::Size(11, 11), cv::Size(-1, -1),
                    cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.001));
   for (size_t i = 0; i < corners.size(); ++i) {
