@@ -11,6 +11,46 @@
 
 namespace mocap::calib {
 
+namespace {
+// Markers of a layout closer than this cannot be told apart in a reconstruction.
+constexpr double kLayoutMinSpacingM = 0.02;
+// The layout's second extent (RMS distance from its best line) must be at least this.
+constexpr double kLayoutMinWidthM = 0.02;
+// Two layout distances closer than this may be confused (twice the match tolerance).
+constexpr double kLayoutDistinctM = 0.016;
+
+// A layout must fix origin and axes: markers apart, not on one line, and no relabelling
+// of them keeps every distance (a square, an isosceles triangle: the fit could turn or
+// flip the frame).
+void CheckLayout(const std::vector<Eigen::Vector3d>& m, const std::string& text) {
+  const size_t n = m.size();
+  if (n > 8) throw UsageError("L-frame '" + text + "': at most 8 markers");
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j)
+      if ((m[i] - m[j]).norm() < kLayoutMinSpacingM)
+        throw UsageError("L-frame '" + text + "': markers " + std::to_string(i + 1) + " and " + std::to_string(j + 1) +
+                         " are closer than 20 mm");
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : m) mean += p / double(n);
+  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+  for (const auto& p : m) S += (p - mean) * (p - mean).transpose();
+  const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(S / double(n)).eigenvalues();
+  if (std::sqrt(std::max(ev(1), 0.0)) < kLayoutMinWidthM)
+    throw UsageError("L-frame '" + text + "': the markers lie (nearly) on one line, which leaves the turn about it free");
+  std::vector<int> perm(n);
+  for (size_t i = 0; i < n; ++i) perm[i] = int(i);
+  while (std::next_permutation(perm.begin(), perm.end())) {
+    bool same = true;
+    for (size_t i = 0; i < n && same; ++i)
+      for (size_t j = i + 1; j < n && same; ++j)
+        same = std::abs((m[i] - m[j]).norm() - (m[perm[i]] - m[perm[j]]).norm()) < kLayoutDistinctM;
+    if (same)
+      throw UsageError("L-frame '" + text + "': the markers' distances are symmetric (relabelled, the layout looks "
+                       "the same), so its axes are ambiguous; make the arms differ by 2 cm or more");
+  }
+}
+}  // namespace
+
 LFrameLayout LFrameLayout::Parse(const std::string& text) {
   LFrameLayout l;
   l.name = text;
@@ -32,6 +72,7 @@ LFrameLayout LFrameLayout::Parse(const std::string& text) {
       l.markers.push_back(p);
     }
     if (l.markers.size() < 3) throw UsageError("L-frame '" + text + "': needs at least 3 markers");
+    CheckLayout(l.markers, text);
   }
   return l;
 }

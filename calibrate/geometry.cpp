@@ -124,7 +124,30 @@ RigComparison CompareRigs(const Rig& est, const Rig& truth, bool with_scale) {
     a.push_back(est.cameras[i].pose.CentreInWorld());
     b.push_back(truth.cameras[i].pose.CentreInWorld());
   }
-  const Similarity s = AlignPoints(a, b, with_scale);
+  // Centres that do not span a plane (two cameras, or all in a row) leave the turn about
+  // their line free: then each camera's axes, a rig's width out, take part as well.
+  std::vector<Eigen::Vector3d> fa = a, fb = b;
+  auto spread = [](const std::vector<Eigen::Vector3d>& pts) {
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const auto& p : pts) mean += p / double(pts.size());
+    Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+    for (const auto& p : pts) S += (p - mean) * (p - mean).transpose();
+    return Eigen::Vector3d(Eigen::JacobiSVD<Eigen::Matrix3d>(S).singularValues());
+  };
+  if (!b.empty()) {
+    const Eigen::Vector3d sv = spread(b), sva = spread(a);
+    if (b.size() < 3 || sv(1) < 1e-6 * sv(0)) {
+      // Axis lengths in each rig's own scale, so that a similarity still fits.
+      const double L = sv(0) > 0 ? std::sqrt(sv(0)) : 1.0;
+      const double la = with_scale && sv(0) > 0 ? std::sqrt(sva(0)) : L;
+      for (int i = 0; i < est.size(); ++i)
+        for (int k = 0; k < 3; ++k) {
+          fa.push_back(a[i] + la * est.cameras[i].pose.R().row(k).transpose());
+          fb.push_back(b[i] + L * truth.cameras[i].pose.R().row(k).transpose());
+        }
+    }
+  }
+  const Similarity s = AlignPoints(fa, fb, with_scale);
   RigComparison r;
   r.scale = s.scale;
   double sum = 0;

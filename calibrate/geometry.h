@@ -43,8 +43,10 @@ void TransformRig(const Similarity& new_from_old, Rig* rig);
 
 namespace mocap::calib {
 
-// A calibrated rig against the truth, after the rigid (or similarity) alignment of the
-// camera centres that best maps the estimate onto the truth.
+// A calibrated rig against the truth (cameras in the same order), after the rigid (or
+// similarity) alignment of the camera centres that best maps the estimate onto the
+// truth; when the centres do not span a plane (two cameras, or all in a row), points
+// along each camera's axes join them, so that the turn about their line is fixed too.
 struct RigComparison {
   double scale = 1;                     // of the alignment (1 when rigid)
   double rms_centre_error_m = 0;

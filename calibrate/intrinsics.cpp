@@ -390,6 +390,13 @@ Fit FitFisheye(const std::vector<const BoardView*>& views, const TargetSpec& t, 
 
 }  // namespace
 
+// Limits beyond which a calibration is refused: board corners fit within a pixel or
+// two, a focal length known to 5%, no focal length of 50 image widths or more.
+constexpr double kMaxIntrinsicsRmsPx = 5.0;
+constexpr double kMaxFocalRelativeSd = 0.05;
+constexpr double kMaxFocalImageWidths = 50.0;
+constexpr double kNoiseFloorPx = 0.1;
+
 IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& input, const TargetSpec& target,
                                       int width, int height, const IntrinsicsOptions& opt) {
   std::string err;
@@ -528,6 +535,22 @@ IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& input, const
                          std::to_string(static_cast<int>(100 * s.coverage)) +
                          "% of the image; distortion near the edges is extrapolated");
   Uncertainty(used, target, s.intrinsics, poses, opt, &s);
+  // Views that do not determine the camera (all facing it, the same view repeated) give
+  // a focal length far off or barely constrained: refuse rather than write it.
+  // The standard deviations scale with the RMS; a fit with almost no residual (perfect
+  // images) is judged as if its corners were kNoiseFloorPx off.
+  const Intrinsics& K = s.intrinsics;
+  const double to_floor = s.rms_px > 0 ? std::max(1.0, kNoiseFloorPx / s.rms_px) : 1e12;
+  const double rel_sd = to_floor * std::max(s.std_fxfycxcy[0] / K.fx, s.std_fxfycxcy[1] / K.fy);
+  if (!(s.rms_px <= kMaxIntrinsicsRmsPx) || !(rel_sd <= kMaxFocalRelativeSd) ||
+      !(K.fx < kMaxFocalImageWidths * width && K.fy < kMaxFocalImageWidths * width)) {
+    char buf[400];
+    std::snprintf(buf, sizeof(buf),
+                  "intrinsics: the %d views do not determine the camera (RMS %.3g px, fx %.6g px with sd %.3g%%): "
+                  "show the board tilted by 30-50 degrees, in different directions, in more views",
+                  s.views_used, s.rms_px, K.fx, 100 * rel_sd);
+    throw Error(buf);
+  }
   return s;
 }
 

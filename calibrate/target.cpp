@@ -212,9 +212,12 @@ TargetSpec TargetSpec::Parse(const std::string& text) {
                      (t.type == TargetType::kChessboard ? "chessboard:COLSxROWS:SQUARE"
                       : t.type == TargetType::kCharuco  ? "charuco:COLSxROWS:SQUARE:MARKER[:DICT]"
                                                         : "aprilgrid:COLSxROWS:TAG:SPACING[:FAMILY]"));
-  if (std::sscanf(p[1].c_str(), "%dx%d", &t.cols, &t.rows) != 2 || t.cols < 2 || t.rows < 2 ||
+  // OpenCV's chessboard detector needs at least 3 inner corners each way.
+  const int least = t.type == TargetType::kChessboard ? 3 : 2;
+  if (std::sscanf(p[1].c_str(), "%dx%d", &t.cols, &t.rows) != 2 || t.cols < least || t.rows < least ||
       t.cols > 200 || t.rows > 200)
-    throw UsageError("target '" + text + "': bad size '" + p[1] + "' (COLSxROWS, each 2..200)");
+    throw UsageError("target '" + text + "': bad size '" + p[1] + "' (COLSxROWS, each " + std::to_string(least) +
+                     "..200)");
   t.square = ParsePositive(p[2], "the square side", text);
   if (t.type == TargetType::kCharuco) {
     t.marker = ParsePositive(p[3], "the marker side", text);

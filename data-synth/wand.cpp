@@ -18,12 +18,12 @@ namespace mocap::synth {
 
 bool WandWaveOptions::IsValid(std::string* e) const {
   if (frames < 1 || frames > 10000000) return *e = "frames must be 1..1e7", false;
-  if (!(fps > 0)) return *e = "fps must be positive", false;
+  if (!(fps > 0 && fps <= 1e6)) return *e = "fps must be in (0, 1e6]", false;
   if (spacings.empty() || spacings.size() > 2) return *e = "a wand has 1 to 3 markers", false;
   if (!(noise_px >= 0 && noise_px < 50)) return *e = "noise_px must be 0..50", false;
   if (!(missing_fraction >= 0 && missing_fraction < 1)) return *e = "missing_fraction must be in [0, 1)", false;
   if (!(outlier_fraction >= 0 && outlier_fraction < 1)) return *e = "outlier_fraction must be in [0, 1)", false;
-  if (!(spurious_per_frame >= 0)) return *e = "spurious_per_frame must be >= 0", false;
+  if (!(spurious_per_frame >= 0 && spurious_per_frame <= 1000)) return *e = "spurious_per_frame must be 0..1000", false;
   if (!(volume_max.array() > volume_min.array()).all()) return *e = "volume_max must exceed volume_min", false;
   return true;
 }

@@ -1,6 +1,7 @@
 // Session directory reading and writing.
 #include "formats/session.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -44,6 +45,8 @@ SessionInfo ReadSessionInfo(const std::string& dir) {
   for (const auto& c : j["cameras"]) {
     if (!c.is_string() || c.get<std::string>().empty())
       throw Error(path + ": 'cameras' must hold non-empty names");
+    if (std::find(s.cameras.begin(), s.cameras.end(), c.get<std::string>()) != s.cameras.end())
+      throw Error(path + ": camera '" + c.get<std::string>() + "' is listed twice");
     s.cameras.push_back(c);
   }
   for (auto it = j.begin(); it != j.end(); ++it)

@@ -58,8 +58,14 @@ Detections SessionDetections(const std::string& session, const SessionInfo& info
 void CompareWithTruth(const std::string& session, const Rig& rig, bool with_scale, Report* r) {
   const std::string truth = (fs::path(session) / "truth" / "rig.json").string();
   if (!fs::is_regular_file(truth)) return;
-  const Rig t = ReadRigJson(truth).rig;
-  if (t.size() != rig.size()) return;
+  const Rig all = ReadRigJson(truth).rig;
+  // The truth's cameras in the calibration's order, matched by name.
+  Rig t;
+  for (const Camera& c : rig.cameras) {
+    const int i = all.Find(c.name);
+    if (i < 0) return;
+    t.cameras.push_back(all.cameras[i]);
+  }
   const calib::RigComparison c = calib::CompareRigs(rig, t, with_scale);
   r->Add("truth", "camera centre error max", 1000 * c.max_centre_error_m, "mm");
   r->Add("truth", "camera centre error rms", 1000 * c.rms_centre_error_m, "mm");
@@ -90,6 +96,7 @@ Runner SetupIntrinsics(CLI::App* app) {
     if (!ParseLensModel(a->model, &a->opt.model)) throw UsageError("--model: unknown lens model '" + a->model + "'");
     Validate(a->opt, "intrinsics");
     RequireOutput(a->out);
+    if (!a->report.empty()) RequireOutput(a->report);
     std::vector<calib::BoardView> views;
     int w = 0, h = 0;
     Progress prog("detecting", static_cast<long>(a->images.size()));
@@ -166,6 +173,10 @@ std::string IntrinsicsFile(const std::string& session, const std::string& given)
 int RunBoardRig(const RigArgs& a) {
   const calib::TargetSpec spec = calib::TargetSpec::Parse(a.target);
   if (!a.init.empty()) throw UsageError("--init refines a wand calibration; it does not apply to --target");
+  if (spec.type == calib::TargetType::kChessboard)  // before detecting anything
+    throw UsageError("calibrate rig --target " + spec.text +
+                     ": a chessboard's corners are numbered from whichever end the detector starts, so "
+                     "cameras cannot agree on them; use a ChArUco board or an AprilGrid");
   calib::BoardRigOptions opt;
   opt.refine_intrinsics = a.opt.refine_intrinsics;
   opt.threads = std::max(1, a.opt.threads);
@@ -237,7 +248,7 @@ int RunBoardRig(const RigArgs& a) {
   if (!a.plots.empty()) {
     fs::create_directories(a.plots);
     for (int c = 0; c < rig.size(); ++c)
-      calib::WriteResidualPlot((fs::path(a.plots) / (rig.cameras[c].name + "_residuals.png")).string(),
+      calib::WriteResidualPlot((fs::path(a.plots) / (SafeFileName(rig.cameras[c].name) + "_residuals.png")).string(),
                                rig.cameras[c], c, s.residuals);
   }
   r.extra()["cameras"] = cams;
@@ -268,8 +279,13 @@ Runner SetupRig(CLI::App* app) {
   return [a] {
     if (a->wand.empty() == a->target.empty()) throw UsageError("give one of --wand SPACINGS or --target SPEC");
     RequireDir(a->session, "session");
-    if (!a->report_html.empty()) RequireOutput(a->report_html);
-    RequireOutput(a->out);
+    // Every output is checked before the work, so that none is written when another fails.
+    for (const std::string* o : {&a->out, &a->report, &a->report_html}) {
+      if (o->empty()) continue;
+      RequireOutput(*o);
+      RequireOutputOutsideSession(*o, a->session, o == &a->out);
+    }
+    if (!a->plots.empty()) RequireOutputFolder(a->plots);
     if (!a->target.empty() && !a->report_html.empty())
       throw UsageError("--report-html is written for wand calibrations only");
     if (!a->target.empty()) return RunBoardRig(*a);
@@ -336,7 +352,7 @@ Runner SetupRig(CLI::App* app) {
     if (!a->plots.empty()) {
       fs::create_directories(a->plots);
       for (int c = 0; c < rig.size(); ++c)
-        calib::WriteResidualPlot((fs::path(a->plots) / (rig.cameras[c].name + "_residuals.png")).string(),
+        calib::WriteResidualPlot((fs::path(a->plots) / (SafeFileName(rig.cameras[c].name) + "_residuals.png")).string(),
                                  rig.cameras[c], c, s.residuals);
     }
     r.extra()["cameras"] = cams;
@@ -370,7 +386,11 @@ Runner SetupFloor(CLI::App* app) {
   return [a] {
     RequireDir(a->session, "session");
     RequireFile(a->rig, "rig");
-    RequireOutput(a->out);
+    for (const std::string* o : {&a->out, &a->report}) {
+      if (o->empty()) continue;
+      RequireOutput(*o);
+      RequireOutputOutsideSession(*o, a->session, o == &a->out);
+    }
     a->opt.layout = calib::LFrameLayout::Parse(a->lframe);
     Validate(a->opt, "calibrate floor");
     const SessionInfo info = ReadSessionInfo(a->session);

@@ -3,6 +3,7 @@
 #pragma once
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -64,6 +65,22 @@ inline std::string FormatNumber(double v) {
   std::ostringstream o;
   o << v;
   return o.str();
+}
+// An output folder (created when missing): its parent must exist, and it must not be a file.
+inline void RequireOutputFolder(const std::string& p) {
+  if (std::filesystem::exists(p) && !std::filesystem::is_directory(p))
+    throw Error(p + ": output folder is a file");
+  if (!std::filesystem::exists(p)) RequireOutput(p);
+}
+// A name made safe as a file name inside an output folder (a camera named "../x" or
+// "a/b" must not write elsewhere): anything but letters, digits, '-', '_' and '.'
+// becomes '_', and a leading '.' too.
+inline std::string SafeFileName(const std::string& name) {
+  std::string s = name.empty() ? std::string("_") : name;
+  for (char& c : s)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')) c = '_';
+  if (s[0] == '.') s[0] = '_';
+  return s;
 }
 template <typename Opt>
 void Validate(const Opt& o, const std::string& what) {

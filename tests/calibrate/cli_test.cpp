@@ -5,7 +5,10 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include <nlohmann/json.hpp>
+
 #include "calibrate/geometry.h"
+#include "core/fileio.h"
 #include "formats/rig_json.h"
 #include "test_util.h"
 
@@ -13,10 +16,31 @@ namespace mocap::calib {
 namespace {
 
 constexpr double kCentreTolM = 0.001;  // 600-frame wave through the CLI
+constexpr double kTwoCameraAngleTolDeg = 0.05;  // two cameras, aligned by centres and axes
 
 int RunCli(const std::string& args) {
   const int rc = std::system((std::string(MOCAP_CLI) + " " + args + " > /dev/null 2>&1").c_str());
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+TEST(CalibrateCli, TwoCamerasAndReorderedSessionsCompareWithTheTruth) {
+  if (!std::filesystem::exists(MOCAP_CLI)) GTEST_SKIP() << "mocap binary not built";
+  mocap::testing::TempDir tmp("calib-cli-two");
+  ASSERT_EQ(RunCli("synth wand --out " + (tmp / "wave") + " --rig ring:2 --wand 0.2,0.3 --frames 600"), 0);
+  ASSERT_EQ(RunCli("calibrate rig " + (tmp / "wave") + " --wand 0.2,0.3 --out " + (tmp / "rig.json") +
+                " --report " + (tmp / "r.json")),
+            0);
+  // The CLI's own comparison (its report) must agree with the rig it wrote: the
+  // orientation error is that of a good calibration, not 180 degrees.
+  const std::string report = ReadFile(tmp / "r.json");
+  const auto j = nlohmann::json::parse(report);
+  double angle = -1;
+  for (const auto& f : j["figures"])
+    if (f["stage"] == "truth" && f["name"] == "orientation error max") angle = f["value"];
+  EXPECT_GE(angle, 0);
+  EXPECT_LT(angle, kTwoCameraAngleTolDeg);
+  // The session's own files are never outputs.
+  EXPECT_EQ(RunCli("calibrate rig " + (tmp / "wave") + " --wand 0.2,0.3 --out " + (tmp / "wave/session.json")), 2);
 }
 
 TEST(CalibrateCli, WandWaveToRigAndFloor) {

@@ -80,5 +80,17 @@ TEST(Floor, MissingLFrameIsAClearError) {
   EXPECT_THROW(SetFloorFromLFrame(det, opt, &rig), Error);
 }
 
+TEST(Floor, LayoutsThatLeaveTheFrameAmbiguousAreRefused) {
+  // On one line (exactly or nearly), markers on top of each other, and layouts whose
+  // distances survive a relabelling (a square, an isosceles triangle).
+  for (const char* bad : {"0,0,0;0.1,0,0;0.3,0,0", "0,0,0;0.1,0,0;0.3,0.001,0", "0,0,0;0,0,0;0.2,0.1,0",
+                          "0,0,0;0.2,0,0;0,0.2,0;0.2,0.2,0", "0,0,0;0.2,0,0;0,0.2,0"})
+    EXPECT_THROW(LFrameLayout::Parse(bad), UsageError) << bad;
+  // Arms of different lengths fix the frame.
+  EXPECT_NO_THROW(LFrameLayout::Parse("0,0,0;0.25,0,0;0,0.15,0"));
+  EXPECT_NO_THROW(LFrameLayout::Parse("cs200"));
+  EXPECT_NO_THROW(LFrameLayout::Parse("lframe4"));
+}
+
 }  // namespace
 }  // namespace mocap::calib

@@ -57,6 +57,20 @@ TEST(Intrinsics, OpenCvLeftImages) {
               s.std_fxfycxcy[1], s.std_fxfycxcy[2], s.std_fxfycxcy[3]);
 }
 
+TEST(Intrinsics, ViewsThatDoNotDetermineTheCameraAreRefused) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const TargetSpec spec = TargetSpec::Parse("chessboard:9x6:0.025");
+  const std::vector<BoardView> views = LeftViews(data, spec);
+  // One view three times: the fit is good, but the focal length is not pinned down.
+  const std::vector<BoardView> same = {views[0], views[0], views[0]};
+  try {
+    CalibrateIntrinsics(same, spec, 640, 480, IntrinsicsOptions());
+    ADD_FAILURE() << "a repeated view calibrated";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("do not determine the camera"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Intrinsics, StricterThresholdDropsTheWorstView) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   const TargetSpec spec = TargetSpec::Parse("chessboard:9x6:0.025");
