@@ -107,9 +107,14 @@ Motion WarpMotion(const Skeleton& skel, const Motion& motion, const WarpOptions&
     out.Resize(g.output_frames, motion.num_channels);
     out.frame_time = motion.frame_time;
     for (int i = 0; i < g.output_frames; ++i) {
-      double u = g(i);
-      if (std::abs(u - std::round(u)) < 1e-9) u = std::round(u);
-      sampler.Sample(u, i > 0 ? out.frame(i - 1) : nullptr, out.frame(i));
+      const double u = g(i);
+      const long k = std::lround(u);
+      // On an input frame: that frame's values as they are (not re-decomposed into the
+      // other Euler solution), so that identity constraints return the input exactly.
+      if (std::abs(u - double(k)) < 1e-9 && k >= 0 && k < motion.num_frames)
+        std::copy(motion.frame(int(k)), motion.frame(int(k)) + motion.num_channels, out.frame(i));
+      else
+        sampler.Sample(u, i > 0 ? out.frame(i - 1) : nullptr, out.frame(i));
     }
   }
   // Keys grouped by channel, in frame order.

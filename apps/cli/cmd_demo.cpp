@@ -113,7 +113,13 @@ Runner SetupEval(CLI::App* app) {
     if (!a->motion.empty()) {
       RequireFile(a->motion, "motion file");
       const BvhFile b = ReadBvh(a->motion);
-      EvaluateMotion(truth, b.skeleton, b.motion, &rep);
+      try {
+        EvaluateMotion(truth, b.skeleton, b.motion, &rep);
+      } catch (const UsageError&) {
+        throw;
+      } catch (const Error& e) {
+        throw Error(a->motion + ": " + e.what());
+      }
       any = true;
     }
     if (!any) throw UsageError("eval: nothing to evaluate (give --markers, --motion or detections)");

@@ -172,7 +172,24 @@ void EvaluateTrueCorrespondences(const synth::SynthTruth& t, const Detections& d
 
 void EvaluateMotion(const synth::SynthTruth& t, const Skeleton& skel, const Motion& m, Report* rep) {
   const Skeleton& ts = t.skeleton;
-  const int F = std::min(m.num_frames, t.motion.num_frames);
+  // Frame by frame only when the frames are the same instants of the same body.
+  // (0.1%: a frame time printed with few digits, 0.008333 for 1/120 s, still matches).
+  if (std::abs(m.frame_time - t.motion.frame_time) > 1e-3 * t.motion.frame_time)
+    throw Error("the motion runs at " + std::to_string(1 / m.frame_time) + " Hz, the truth at " +
+                std::to_string(1 / t.motion.frame_time) + " Hz (resample it first: mocap edit resample)");
+  if (m.num_frames != t.motion.num_frames)
+    throw Error("the motion has " + std::to_string(m.num_frames) + " frames, the truth " +
+                std::to_string(t.motion.num_frames));
+  int joints = 0, shared = 0;
+  for (const Joint& j : ts.joints) {
+    if (j.end_site) continue;
+    ++joints;
+    shared += skel.Find(j.name) >= 0;
+  }
+  if (2 * shared < joints)
+    throw Error("the motion's skeleton shares only " + std::to_string(shared) + " of the truth's " +
+                std::to_string(joints) + " joint names");
+  const int F = m.num_frames;
   double ang_sq = 0, root_sq = 0, rootR_sq = 0, pos_sq = 0;
   long nang = 0, npos = 0;
   std::vector<Eigen::Isometry3d> A, B;

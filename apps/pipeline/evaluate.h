@@ -30,6 +30,8 @@ void EvaluateMarkers(const synth::SynthTruth& truth, const MarkerTrajectories& m
 void EvaluateTrueCorrespondences(const synth::SynthTruth& truth, const Detections& det,
                                  const EvalOptions& opt, Report* report);
 // Joint-angle error (deg RMS over non-root joints), root and joint position errors.
+// Throws Error when the motion is not of the truth's frames (another rate within 0.1%,
+// another frame count) or body (under half of its joint names).
 void EvaluateMotion(const synth::SynthTruth& truth, const Skeleton& skel, const Motion& motion,
                     Report* report);
 

@@ -260,7 +260,17 @@ TEST(EditWarp, NoConstraintsAndIdentityTimeWarpReturnTheInput) {
   WarpOptions o;
   o.times = {{0, 0}, {57, 57}, {130, 130}};
   const Motion w = WarpMotion(s, m, o);
-  EXPECT_LT(MaxChannelDiff(m, w), kExact);
+  EXPECT_EQ(MaxChannelDiff(m, w), 0.0);
+  // Angles past 90 degrees, which re-decomposition would turn into the other Euler
+  // solution (as CMU 01_01's forearms): still the input's own values.
+  Motion big = m;
+  const int arm = s.joints[s.Find("LeftForeArm")].first_channel;
+  for (int f = 0; f < big.num_frames; ++f) {
+    big.frame(f)[arm] = Deg2Rad(154.4 + 0.01 * f);
+    big.frame(f)[arm + 1] = Deg2Rad(-36.8);
+    big.frame(f)[arm + 2] = Deg2Rad(-111.4);
+  }
+  EXPECT_EQ(MaxChannelDiff(big, WarpMotion(s, big, o)), 0.0);
 }
 
 TEST(EditWarp, EveryConstraintIsMetAndDetailKept) {
