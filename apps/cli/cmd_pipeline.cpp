@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <iostream>
 
 #include "apps/cli/command.h"
@@ -39,9 +40,11 @@ void AddDetectOptions(CLI::App* app, DetectOptions* o) {
       ->capture_default_str();
 }
 
-// Detects markers in every frame of a session's frames/ folder.
+// Detects markers in every frame of a session's frames/ folder. With a rig, every
+// frame must have its camera's size there (centroids from a cropped or binned image
+// would be wrong in every pixel).
 Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, const DetectOptions& o,
-                               int threads) {
+                               int threads, const Rig* rig = nullptr, const std::string& rig_path = "") {
   const int F = info.frame_count, C = static_cast<int>(info.cameras.size());
   for (const auto& cam : info.cameras)
     if (!fs::is_directory(fs::path(dir) / "frames" / cam))
@@ -52,6 +55,11 @@ Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, 
   std::atomic<long> done{0};
   std::mutex mu;
   std::vector<std::string> warnings;
+  std::vector<const Camera*> cams(size_t(C), nullptr);
+  if (rig)
+    for (int c = 0; c < C; ++c)
+      if (const int k = rig->Find(info.cameras[c]); k >= 0) cams[c] = &rig->cameras[k];
+  std::string size_error;
   ParallelFor(F * C, threads, [&](int i) {
     const int f = i / C, c = i % C;
     const std::string path = FindFrame(dir, info.cameras[c], f);
@@ -60,7 +68,19 @@ Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, 
       warnings.push_back("frame " + std::to_string(f) + " of " + info.cameras[c] + " is missing");
       return;
     }
+    {
+      std::lock_guard<std::mutex> l(mu);
+      if (!size_error.empty()) return;
+    }
     const Image img = ReadImage(path);
+    if (const Camera* k = cams[c]; k && (img.width != k->intrinsics.width || img.height != k->intrinsics.height)) {
+      std::lock_guard<std::mutex> l(mu);
+      if (size_error.empty())
+        size_error = path + ": the image is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", but " +
+                     rig_path + " calibrates camera '" + k->name + "' at " + std::to_string(k->intrinsics.width) + "x" +
+                     std::to_string(k->intrinsics.height);
+      return;
+    }
     DetectStats st;
     det.frames[f][c] = DetectMarkers(img, o, &st);
     std::lock_guard<std::mutex> l(mu);
@@ -69,6 +89,7 @@ Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, 
     p.Update(++done);
   });
   p.Done();
+  if (!size_error.empty()) throw Error(size_error);
   const size_t shown = std::min<size_t>(warnings.size(), 10);
   for (size_t k = 0; k < shown; ++k) std::cerr << "warning: " << warnings[k] << "\n";
   if (warnings.size() > shown) std::cerr << "warning: ... and " << warnings.size() - shown << " more\n";
@@ -93,7 +114,11 @@ Runner SetupDetect(CLI::App* app) {
     if (!a->report.empty()) RequireOutputOutsideSession(a->report, a->session);
     const SessionInfo info = ReadSessionInfo(a->session);
     if (!SessionHasFrames(a->session, info)) throw Error(a->session + ": the session has no frames/ to detect in");
-    const Detections det = DetectSessionFrames(a->session, info, a->o, a->threads);
+    // The session's calibration, when it has one, checks the frames' sizes.
+    const std::string rig_path = (fs::path(a->session) / "rig.json").string();
+    std::optional<Rig> rig;
+    if (fs::is_regular_file(rig_path)) rig = ReadRigJson(rig_path).rig;
+    const Detections det = DetectSessionFrames(a->session, info, a->o, a->threads, rig ? &*rig : nullptr, rig_path);
     WriteDetectionsCsv((fs::path(a->session) / "detections.csv").string(), det, info);
     Report rep;
     long n = 0;
@@ -188,7 +213,7 @@ Runner SetupReconstruct(CLI::App* app) {
       det = ReadDetectionsCsv(dpath, info);
     } else {
       if (!SessionHasFrames(a->session, info)) throw Error(a->session + ": no detections.csv and no frames/");
-      det = DetectSessionFrames(a->session, info, a->d, a->o.threads);
+      det = DetectSessionFrames(a->session, info, a->d, a->o.threads, &rig, rig_path);
       WriteDetectionsCsv(dpath, det, info);
     }
     MarkerSet ms;
