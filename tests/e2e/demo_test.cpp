@@ -199,6 +199,14 @@ TEST(Cli, BadSessionsWarnOrFailClearly) {
   EXPECT_EQ(e.status, 1);
   EXPECT_NE(e.err.find("rig7.json: no camera 'cam7'"), std::string::npos) << e.err;
   EXPECT_FALSE(fs::exists(dir / "m7.c3d"));
+  // A frame of another size than its camera's: an error naming the frame, no output.
+  fs::remove(fs::path(s) / "detections.csv");
+  WriteImage(FramePath(s, "cam4", 3, "png"), Image(640, 512, 8));
+  const CliRun z = Cli("reconstruct " + s + " --out " + dir / "mz.c3d");
+  EXPECT_EQ(z.status, 1);
+  EXPECT_NE(z.err.find("000003.png: the image is 640x512, but"), std::string::npos) << z.err;
+  EXPECT_FALSE(fs::exists(dir / "mz.c3d"));
+  EXPECT_FALSE(fs::exists(fs::path(s) / "detections.csv"));
 }
 
 TEST(Cli, SynthDetectReconstructSolveEval) {
