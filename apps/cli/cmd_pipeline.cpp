@@ -223,6 +223,11 @@ Runner SetupReconstruct(CLI::App* app) {
     Progress p("reconstructing", info.frame_count);
     const MarkerTrajectories m = Reconstruct(rig, det, info.fps, ms, sk, a->o, &s, [&](long d, long) { p.Update(d); });
     p.Done();
+    if (s.label.labelled_tracks + s.label.relabelled_tracks == 0 && !ms.markers.empty() && s.tracks > 0)
+      std::cerr << "warning: " << a->session << ": no trajectory matched the marker set '" << ms.name
+                << "' (its T-pose fit found " << FormatNumber(std::round(100 * s.label.fit_fraction)) << "% of "
+                << ms.markers.size() << " markers, " << FormatNumber(std::round(10000 * s.label.tpose_fit_rms) / 10)
+                << " mm RMS): the markers are written unlabelled; is it the marker set worn?\n";
     WriteMarkers(a->out, m);
     Report rep;
     rep.Add("reconstruct", "frames", s.frames, "count");
