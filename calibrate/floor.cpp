@@ -224,8 +224,10 @@ FloorSummary SetFloorFromLFrame(const Detections& det, const FloorOptions& opt, 
   rec(0, taken);
   if (best > opt.match_tol_m)
     throw Error("floor: no " + std::to_string(k) + " of the " + std::to_string(pts.size()) +
-                " static markers match the " + opt.layout.name + " L-frame (best distance mismatch " +
-                std::to_string(1000 * best) + " mm, tolerance " + std::to_string(1000 * opt.match_tol_m) + " mm)");
+                " static markers match the " + opt.layout.name + " L-frame (" +
+                (std::isfinite(best) && best < 1e6 ? "best distance mismatch " + std::to_string(1000 * best) + " mm"
+                                                  : std::string("no set of them fits")) +
+                ", tolerance " + std::to_string(1000 * opt.match_tol_m) + " mm)");
   std::vector<Eigen::Vector3d> a, b;
   for (int i = 0; i < k; ++i) a.push_back(pts[best_sel[i]]), b.push_back(L[i]);
   s.new_from_old = AlignPoints(a, b, opt.with_scale);

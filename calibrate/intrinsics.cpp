@@ -24,6 +24,7 @@ bool IntrinsicsOptions::IsValid(std::string* e) const {
   if (!(outlier_view_factor > 1)) return *e = "outlier_view_factor must exceed 1", false;
   if (!(outlier_point_sigmas > 1)) return *e = "outlier_point_sigmas must exceed 1", false;
   if (!(outlier_point_min_px > 0)) return *e = "outlier_point_min_px must be positive", false;
+  if (!(outlier_view_min_px > 0)) return *e = "the view drop threshold (--drop-view-px) must be a positive number of pixels", false;
   return true;
 }
 

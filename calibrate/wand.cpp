@@ -67,7 +67,7 @@ bool WandSpec::IsValid(std::string* e) const {
     return *e = "a wand has 1, 2 or 3 markers (0, one or two spacings)", false;
   if (spacings.size() == 1 && spacings[0] == 0) return true;
   for (double s : spacings)
-    if (!(s > 0.005 && s < 10)) return *e = "spacings must be 0.005..10 m (or a single 0)", false;
+    if (!(s > 0.005 && s < 10)) return *e = "spacings must be over 0.005 and under 10 m (or a single 0)", false;
   return true;
 }
 
@@ -79,6 +79,7 @@ bool WandOptions::IsValid(std::string* e) const {
   if (min_shared_views < 8) return *e = "min_shared_views must be at least 8", false;
   if (!(init_threshold_px > 0)) return *e = "init_threshold_px must be positive", false;
   if (max_iterations < 1) return *e = "max_iterations must be at least 1", false;
+  if (threads < 1 || threads > 256) return *e = "threads must be 1..256", false;
   return true;
 }
 

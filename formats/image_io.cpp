@@ -1,6 +1,8 @@
 // Frame I/O through OpenCV's codecs.
 #include "formats/image_io.h"
 
+#include <filesystem>
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <cstring>
@@ -17,7 +19,12 @@ Image ReadImage(const std::string& path) {
   } catch (const cv::Exception& e) {
     throw Error(path + ": cannot decode image: " + e.what());
   }
-  if (m.empty()) throw Error(path + ": cannot read image (missing or not PNG/PGM)");
+  if (m.empty()) {
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec)) throw Error(path + ": is a folder, not an image");
+    if (!std::filesystem::exists(path, ec)) throw Error(path + ": image not found");
+    throw Error(path + ": cannot read image (not a PNG, PGM or JPEG file, or damaged)");
+  }
   if (m.channels() == 3) cv::cvtColor(m, m, cv::COLOR_BGR2GRAY);
   else if (m.channels() == 4) cv::cvtColor(m, m, cv::COLOR_BGRA2GRAY);
   if (m.depth() != CV_8U && m.depth() != CV_16U)

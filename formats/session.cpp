@@ -105,8 +105,11 @@ Detections ReadDetectionsCsv(const std::string& path, const SessionInfo& info) {
     SplitFields(line, ',', &f);
     if (f.size() < 4) throw Error(AtLine(path, lineno) + "expected at least 4 fields");
     long frame;
-    if (!ParseInt(f[0], &frame) || frame < 0 || frame >= info.frame_count)
-      throw Error(AtLine(path, lineno) + "frame '" + std::string(f[0]) + "' out of range 0.." +
+    if (!ParseInt(f[0], &frame))
+      throw Error(AtLine(path, lineno) + "frame '" + std::string(f[0]) + "' is not a whole number");
+    if (info.frame_count == 0) throw Error(AtLine(path, lineno) + "a detection, but session.json says frame_count 0");
+    if (frame < 0 || frame >= info.frame_count)
+      throw Error(AtLine(path, lineno) + "frame " + std::to_string(frame) + " out of range 0.." +
                   std::to_string(info.frame_count - 1));
     const std::string cam(Trim(f[1]));
     int ci = -1;

@@ -10,7 +10,7 @@
 namespace mocap::edit {
 
 bool FilterOptions::IsValid(std::string* e) const {
-  if (kind != "butterworth" && kind != "gaussian") return *e = "filter must be butterworth or gaussian", false;
+  if (kind != "butterworth" && kind != "gaussian") return *e = "filter must be butterworth, gaussian or unroll", false;
   if (kind == "butterworth") {
     if (!(order >= 1 && order <= 8)) return *e = "Butterworth order must be 1..8", false;
     if (!(cutoff_hz > 0 && std::isfinite(cutoff_hz))) return *e = "cutoff must be > 0 Hz", false;
