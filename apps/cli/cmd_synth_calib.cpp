@@ -11,6 +11,7 @@
 #include "data-synth/board.h"
 #include "data-synth/rig.h"
 #include "data-synth/wand.h"
+#include "formats/convert.h"
 #include "formats/rig_json.h"
 #include "formats/session.h"
 
@@ -112,12 +113,20 @@ synth::BoardPattern PatternFor(const calib::TargetSpec& t) {
   }
 }
 
-// A rig spec (studio-8, ring:N...) or a rig.json; a camera without a pose (an
+// A rig spec (studio-8, ring:N...) or a rig.json; a single camera without a pose (an
 // intrinsics file) is put at the origin looking along +Y.
 Rig BoardRig(const std::string& spec) {
-  if (!fs::is_regular_file(spec)) return synth::MakeStudioRig(synth::ParseRigSpec(spec));
+  if (!fs::is_regular_file(spec)) {
+    if (LowerExtension(spec) == ".json") throw Error(spec + ": rig file not found");
+    return synth::MakeStudioRig(synth::ParseRigSpec(spec));
+  }
   Rig rig = ReadRigJson(spec).rig;
   if (rig.cameras.empty()) throw Error(spec + ": no cameras");
+  if (rig.cameras.size() > 1)
+    for (const Camera& c : rig.cameras)
+      if (!c.has_pose)
+        throw UsageError(spec + ": camera '" + c.name + "' has no pose; the views of a rig of " +
+                         std::to_string(rig.cameras.size()) + " cameras need every camera posed");
   for (Camera& c : rig.cameras)
     if (!c.has_pose) {
       c.pose = synth::LookAt(Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0, 1, 1));
