@@ -17,6 +17,7 @@
 #include "formats/asf_amc.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
+#include "formats/convert.h"
 #include "formats/markers_csv.h"
 #include "formats/markerset_json.h"
 #include "formats/trc.h"
@@ -218,6 +219,36 @@ TEST(DamagedTrc, AByteOrderMarkAndTheFirstFrameNumberAreRead) {
   EXPECT_EQ(r.num_frames, 3);
   EXPECT_EQ(info.first_frame, 100);
   EXPECT_NEAR(r.at(2, 0).x(), 0.002, 1e-12);
+}
+
+TEST(Convert, TheFirstFrameNumberCrossesFormats) {
+  testing::TempDir tmp("first-frame");
+  MarkerTrajectories m;
+  m.fps = 100;
+  m.Resize(4, {"A", "B"});
+  for (int f = 0; f < 4; ++f) m.at(f, 0) = Eigen::Vector3d(0.001 * f, 0.5, 1.0);  // B: all gaps
+  C3dWriteOptions o;
+  o.first_frame = 500;
+  WriteC3d(tmp / "a.c3d", m, o);
+  ConvertFile(tmp / "a.c3d", tmp / "a.trc", ConvertOptions());
+  const std::string trc = ReadFile(tmp / "a.trc");
+  EXPECT_NE(trc.find("\t500\t4\n"), std::string::npos) << trc;  // OrigDataStartFrame
+  EXPECT_NE(trc.find("\n503\t5.020000\t"), std::string::npos) << trc;
+  ConvertFile(tmp / "a.trc", tmp / "b.c3d", ConvertOptions());
+  const C3dFile b = ReadC3dFile(tmp / "b.c3d");
+  EXPECT_EQ(b.first_frame, 500);
+  ASSERT_EQ(b.markers.num_frames, 4);
+  EXPECT_NEAR(b.markers.at(3, 0).x(), 0.003, 1e-7);
+  EXPECT_FALSE(b.markers.valid(2, 1));
+  // A C3D in metres converts to a TRC in millimetres, at the TRC's full precision.
+  C3dWriteOptions om;
+  om.units = "m";
+  WriteC3d(tmp / "m.c3d", m, om);
+  ConvertFile(tmp / "m.c3d", tmp / "m.trc", ConvertOptions());
+  TrcReadInfo info;
+  const MarkerTrajectories t = ParseTrc(ReadFile(tmp / "m.trc"), "m.trc", &info);
+  EXPECT_EQ(info.units, "mm");
+  EXPECT_NEAR(t.at(1, 0).x(), 0.001, 1e-9);
 }
 
 TEST(DamagedMarkerSet, AMarkerOnASegmentNeedsItsOffsetAndASetNeedsMarkers) {
