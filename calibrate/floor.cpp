@@ -235,6 +235,27 @@ FloorSummary SetFloorFromLFrame(const Detections& det, const FloorOptions& opt, 
   double sq = 0;
   for (int i = 0; i < k; ++i) sq += (s.new_from_old(a[i]) - b[i]).squaredNorm();
   s.fit_rms_mm = 1000 * std::sqrt(sq / k);
+  // Every camera that sees static markers should see the L-frame's where the rig
+  // projects them; one that sees none of them has a pose from another setup (or the
+  // frame found is a ghost of a wrong rig).
+  for (int c = 0; c < rig->size(); ++c) {
+    const std::vector<Eigen::Vector2d> seen = StaticPoints(det, c, opt.cluster_px);
+    if (seen.empty()) continue;
+    int expected = 0, found = 0;
+    for (const Eigen::Vector3d& X : a) {
+      Eigen::Vector2d proj;
+      if (!rig->cameras[c].Project(X, &proj) || !rig->cameras[c].InImage(proj, 0)) continue;
+      ++expected;
+      for (const auto& q : seen)
+        if ((q - proj).norm() < opt.max_reproj_px) {
+          ++found;
+          break;
+        }
+    }
+    if (expected > 0 && found == 0)
+      s.warnings.push_back("camera '" + rig->cameras[c].name + "' sees static markers, but none where the rig puts the " +
+                           opt.layout.name + " L-frame: is its pose from this setup?");
+  }
   for (const auto& p : pts) s.points.push_back(s.new_from_old(p));
   TransformRig(s.new_from_old, rig);
   return s;

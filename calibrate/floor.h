@@ -42,6 +42,7 @@ struct FloorSummary {
   double scale = 1;                       // applied to the rig (1 unless with_scale)
   int cameras = 0;                        // cameras that saw the markers
   Similarity new_from_old;                // the change of world frame applied
+  std::vector<std::string> warnings;      // cameras that do not see the frame where the rig puts it
 };
 
 // Static markers, unlabelled, triangulated with the rig: points seen by >= 2 cameras.

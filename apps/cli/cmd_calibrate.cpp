@@ -411,8 +411,10 @@ Runner SetupFloor(CLI::App* app) {
     for (const Camera& c : rig.cameras) all.cameras[all.Find(c.name)] = c;
     nlohmann::json extra = rf.extra;
     extra["floor"] = {{"method", s.method}, {"layout", a->floor_markers ? "floor-markers" : a->opt.layout.name},
-                      {"fit_rms_mm", s.fit_rms_mm}, {"scale", s.scale}, {"time", NowIso()}};
+                      {"fit_rms_mm", s.fit_rms_mm}, {"scale", s.scale}, {"time", NowIso()},
+                      {"warnings", s.warnings}};
     WriteRigJson(a->out, all, extra);
+    for (const auto& w : s.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
     Report r;
     r.Add("floor", "fit rms", s.fit_rms_mm, "mm");
     r.Add("floor", "markers found", static_cast<double>(s.points.size()), "");

@@ -50,7 +50,23 @@ TEST_P(LFrame, RecoversTheWorld) {
   Rig rig = Displaced(truth);
   const FloorSummary s = SetFloorFromLFrame(det, opt, &rig);
   EXPECT_LT(s.fit_rms_mm, kFitTolMm);
+  EXPECT_TRUE(s.warnings.empty()) << s.warnings[0];
   ExpectMatchesTruth(rig, truth);
+}
+
+TEST(Floor, ARigOfAnotherSetupIsWarnedOf) {
+  const Rig truth = synth::MakeStudioRig();
+  FloorOptions opt;
+  opt.layout = LFrameLayout::Parse("cs200");
+  const Detections det = synth::SynthesizeStaticMarkers(truth, opt.layout.markers, Frames());
+  // cam0 and cam1 swapped: the frame is found (among ghosts), but those two cameras do
+  // not see it where the rig puts it.
+  Rig rig = Displaced(truth);
+  std::swap(rig.cameras[0].pose, rig.cameras[1].pose);
+  const FloorSummary s = SetFloorFromLFrame(det, opt, &rig);
+  ASSERT_EQ(s.warnings.size(), 2u);
+  EXPECT_NE(s.warnings[0].find("camera 'cam0'"), std::string::npos) << s.warnings[0];
+  EXPECT_NE(s.warnings[1].find("camera 'cam1'"), std::string::npos) << s.warnings[1];
 }
 
 INSTANTIATE_TEST_SUITE_P(Layouts, LFrame, ::testing::Values("cs200", "lframe4", "0,0,0.01;0.4,0,0.01;0,0.25,0.01;0.1,0.1,0.05"));
