@@ -54,6 +54,25 @@ Detections SessionDetections(const std::string& session, const SessionInfo& info
   return ReadDetectionsCsv(path, info);
 }
 
+// Detections outside a camera's image mean that the image size (or the camera) in the
+// intrinsics is not the one the session was taken with: said once per camera when more
+// than kOutsideShare of them are (a stray reflection at the border is not).
+constexpr double kOutsideShare = 0.01;
+void WarnDetectionsOutsideImages(const Detections& det, const Rig& rig) {
+  for (int c = 0; c < rig.size() && c < det.num_cameras; ++c) {
+    const Intrinsics& K = rig.cameras[c].intrinsics;
+    long outside = 0, all = 0;
+    for (const auto& frame : det.frames)
+      for (const Centroid& p : frame[c]) {
+        ++all;
+        outside += !(p.x >= -0.5 && p.y >= -0.5 && p.x <= K.width - 0.5 && p.y <= K.height - 0.5);
+      }
+    if (outside > kOutsideShare * all)
+      std::fprintf(stderr, "warning: camera '%s': %ld of %ld detections lie outside its %dx%d image: is the image size in the intrinsics the camera's?\n",
+                   rig.cameras[c].name.c_str(), outside, all, K.width, K.height);
+  }
+}
+
 // Accuracy against a synthetic session's truth, when there is one.
 void CompareWithTruth(const std::string& session, const Rig& rig, bool with_scale, Report* r) {
   const std::string truth = (fs::path(session) / "truth" / "rig.json").string();
@@ -307,6 +326,7 @@ Runner SetupRig(CLI::App* app) {
     Rig rig = SessionRig(info, intr);
     a->opt.refine_existing = !a->init.empty();
     const Detections det = SessionDetections(a->session, info);
+    WarnDetectionsOutsideImages(det, rig);
     const calib::WandSummary s = calib::CalibrateRigFromWand(det, a->opt, &rig);
     // Quality figures, in rig.json and in the report.
     nlohmann::json cams = nlohmann::json::array();
@@ -403,6 +423,7 @@ Runner SetupFloor(CLI::App* app) {
       rig.cameras.push_back(rf.rig.cameras[i]);
     }
     const Detections det = SessionDetections(a->session, info);
+    WarnDetectionsOutsideImages(det, rig);
     const calib::FloorSummary s =
         a->floor_markers ? calib::SetFloorFromMarkers(det, a->opt, &rig) : calib::SetFloorFromLFrame(det, a->opt, &rig);
     // Cameras of the rig file that the session does not list move with the others.
