@@ -133,12 +133,22 @@ class SortedPoints {
 };
 
 // Heading search then ICP of the template onto the frame's points.
-Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eigen::Vector3d>& pts) {
+// floor_start: the search starts with the template's lowest marker at the points' lowest
+// height rather than centroid on centroid (for a marker set that covers part of the
+// markers worn, whose centroid is not theirs).
+Fit FitTemplate(const std::vector<Eigen::Vector3d>& tmpl, const std::vector<Eigen::Vector3d>& pts,
+                bool floor_start = false) {
   Eigen::Vector3d cp = Eigen::Vector3d::Zero(), ct = Eigen::Vector3d::Zero();
   for (const auto& p : pts) cp += p;
   for (const auto& p : tmpl) ct += p;
   cp /= pts.size();
   ct /= tmpl.size();
+  if (floor_start) {
+    double lp = cp.z(), lt = ct.z();
+    for (const auto& p : pts) lp = std::min(lp, p.z());
+    for (const auto& p : tmpl) lt = std::min(lt, p.z());
+    ct.z() = lt + (cp.z() - lp);  // f.t = cp - R ct puts the template's lowest at lp
+  }
   Fit best;
   // The gate shrinks to its floor (by the eleventh iteration); from there on, an iteration
   // that pairs the same template markers with the same points as the one before has
@@ -1348,35 +1358,42 @@ MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, do
   std::vector<Eigen::Vector3d> ref(nl);  // each label's position at the T-pose frame
   if (best_f >= 0 && best_n >= 4 && fit_tmpl.size() >= 4) {
     const auto pts = points_at(best_f, &ids);
-    const Fit fit = FitTemplate(fit_tmpl, pts);
     std::vector<Eigen::Vector3d> posed(nl);
-    for (int l = 0; l < nl; ++l) posed[l] = fit.R * tmpl[l] + fit.t;  // NaN stays NaN
-    // A take need not start in a T-pose: the articulated fit poses the limbs; it is
-    // kept when it fits better than the rigid template. It starts from the rigid fit of
-    // the markers within kCoreRadius of the root's vertical axis in the rest pose
-    // (trunk, head and legs of a standing performer, not the outstretched arms).
-    constexpr double kCoreRadius = 0.3;  // metres
-    std::vector<Eigen::Vector3d> core;
-    for (const auto& q : fit_tmpl)
-      if (q.head<2>().norm() < kCoreRadius) core.push_back(q);
-    const Fit core_fit = core.size() >= 4 ? FitTemplate(core, pts) : fit;
-    const std::vector<Eigen::Vector3d> art = FitArticulated(skel, ms, core_fit, pts);
-    s.articulated = PosedCost(art, pts) < PosedCost(posed, pts);
-    if (s.articulated) posed = art;
-    const std::vector<int> m = Assign(posed, pts, o.tpose_gate);
-    double sq = 0;
-    int n = 0;
-    for (int l = 0; l < nl; ++l) {
-      if (m[l] < 0) continue;
-      sq += (pts[m[l]] - posed[l]).squaredNorm();
-      ++n;
+    std::vector<int> m;
+    // The search starts centroid on centroid; when that fit is not accepted, once more
+    // from the floor (lowest marker on the lowest point): a marker set that covers only
+    // part of the markers worn (the legs of a full suit) has another centroid than they.
+    for (const bool floor_start : {false, true}) {
+      const Fit fit = FitTemplate(fit_tmpl, pts, floor_start);
+      for (int l = 0; l < nl; ++l) posed[l] = fit.R * tmpl[l] + fit.t;  // NaN stays NaN
+      // A take need not start in a T-pose: the articulated fit poses the limbs; it is
+      // kept when it fits better than the rigid template. It starts from the rigid fit of
+      // the markers within kCoreRadius of the root's vertical axis in the rest pose
+      // (trunk, head and legs of a standing performer, not the outstretched arms).
+      constexpr double kCoreRadius = 0.3;  // metres
+      std::vector<Eigen::Vector3d> core;
+      for (const auto& q : fit_tmpl)
+        if (q.head<2>().norm() < kCoreRadius) core.push_back(q);
+      const Fit core_fit = core.size() >= 4 ? FitTemplate(core, pts, floor_start) : fit;
+      const std::vector<Eigen::Vector3d> art = FitArticulated(skel, ms, core_fit, pts);
+      s.articulated = PosedCost(art, pts) < PosedCost(posed, pts);
+      if (s.articulated) posed = art;
+      m = Assign(posed, pts, o.tpose_gate);
+      double sq = 0;
+      int n = 0;
+      for (int l = 0; l < nl; ++l) {
+        if (m[l] < 0) continue;
+        sq += (pts[m[l]] - posed[l]).squaredNorm();
+        ++n;
+      }
+      s.tpose_frame = best_f;
+      s.tpose_fit_rms = n ? std::sqrt(sq / n) : 0;
+      s.fit_fraction = double(n) / fit_tmpl.size();
+      // Too few markers found, or found too loosely: not this marker set (or no body in
+      // view). Nothing is labelled rather than labels forced onto the points.
+      s.fit_accepted = s.fit_fraction >= o.min_fit_fraction && s.tpose_fit_rms <= o.max_fit_rms;
+      if (s.fit_accepted) break;
     }
-    s.tpose_frame = best_f;
-    s.tpose_fit_rms = n ? std::sqrt(sq / n) : 0;
-    s.fit_fraction = double(n) / fit_tmpl.size();
-    // Too few markers found, or found too loosely: not this marker set (or no body in
-    // view). Nothing is labelled rather than labels forced onto the points.
-    s.fit_accepted = s.fit_fraction >= o.min_fit_fraction && s.tpose_fit_rms <= o.max_fit_rms;
     for (int l = 0; l < nl && s.fit_accepted; ++l) {
       ref[l] = posed[l];
       if (m[l] < 0) continue;

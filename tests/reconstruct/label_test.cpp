@@ -241,5 +241,28 @@ TEST(LabelFromStructure, TPoseTakesStillUseTheTemplateFit) {
   EXPECT_EQ(c.correct, 41);
 }
 
+TEST(LabelFromStructure, AMarkerSetOfPartOfTheMarkersWornLabelsThoseMarkers) {
+  // A full suit worn, a set of its first 20 markers (pelvis, legs, CLAV, STRN) given:
+  // its centroid is far below the suit's, yet its T-pose fit is found and its markers
+  // labelled; the other 21 stay unlabelled.
+  const Skeleton skel = BuiltinSkeleton();
+  const MarkerSet full = BuiltinMarkerSet();
+  MarkerSet part = full;
+  part.markers.resize(20);
+  synth::PerformanceOptions po;
+  po.seconds = 2.0;
+  const MarkerTrajectories mt = synth::MarkerTrajectoriesOf(skel, full, synth::MakePerformance(skel, po));
+  std::vector<int> truth;
+  std::vector<Track> tracks = TracksOf(mt, 6, &truth);
+  for (int& t : truth)
+    if (t >= 20) t = -1;  // markers the set lacks
+  LabelSummary s;
+  LabelTracks(&tracks, mt.num_frames, kFps, part, skel, LabelOptions{}, &s);
+  EXPECT_TRUE(s.fit_accepted);
+  const LabelCount c = Count(tracks, truth);
+  EXPECT_EQ(c.wrong, 0);
+  EXPECT_EQ(c.correct, 20);
+}
+
 }  // namespace
 }  // namespace mocap
