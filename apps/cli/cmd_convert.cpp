@@ -47,6 +47,8 @@ Runner SetupConvert(CLI::App* app) {
       o.fps = a->fps;
     }
     RequireRate(o.amc_fps, "--amc-fps");
+    if (o.precision != 0 && !(o.precision >= 1 && o.precision <= 17))
+      throw UsageError("--precision must be 1..17 (significant digits, or decimals for TRC/CSV)");
     std::cout << ConvertFile(a->in, a->out, o) << "\n";
     return 0;
   };
