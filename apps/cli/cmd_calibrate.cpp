@@ -17,6 +17,7 @@
 #include "calibrate/rig_boards.h"
 #include "calibrate/target.h"
 #include "apps/pipeline/html_report.h"
+#include "capture/session_frames.h"
 #include "calibrate/wand.h"
 #include "core/rotation.h"
 #include "formats/image_io.h"
@@ -203,7 +204,10 @@ int RunBoardRig(const RigArgs& a) {
   const SessionInfo info = ReadSessionInfo(a.session);
   Rig rig = SessionRig(info, IntrinsicsFile(a.session, a.intrinsics));
   const int C = rig.size(), V = info.frame_count;
-  if (!SessionHasFrames(a.session, info)) throw Error(a.session + ": no frames/ to find the board in");
+  // The recorder's frame store or frames/<camera>/ files (rig cameras in session order).
+  const capture::SessionFrames frames(a.session);
+  if (frames.layout() == capture::FrameLayout::kNone)
+    throw Error(a.session + ": no frames/ and no frame store to find the board in");
   // Detection, frames over the threads.
   std::vector<std::vector<calib::BoardView>> views(C, std::vector<calib::BoardView>(V));
   const long total = static_cast<long>(C) * V;
@@ -218,8 +222,8 @@ int RunBoardRig(const RigArgs& a) {
       const std::string path = FindFrame(a.session, rig.cameras[c].name, v);
       bv.name = path.empty() ? FramePath(a.session, rig.cameras[c].name, v) : path;
       try {
-        if (!path.empty()) {
-          const Image img = ReadImage(path);
+        if (frames.Has(c, v)) {
+          const Image img = frames.Read(c, v);
           const Intrinsics& K = rig.cameras[c].intrinsics;
           if (img.width != K.width || img.height != K.height)
             throw Error(path + ": image is " + std::to_string(img.width) + "x" + std::to_string(img.height) +

@@ -11,6 +11,7 @@
 #include "apps/cli/options.h"
 #include "apps/pipeline/demo.h"
 #include "apps/pipeline/html_report.h"
+#include "capture/session_frames.h"
 #include "core/body_model.h"
 #include "core/parallel.h"
 #include "formats/bvh.h"
@@ -40,15 +41,23 @@ void AddDetectOptions(CLI::App* app, DetectOptions* o) {
       ->capture_default_str();
 }
 
-// Detects markers in every frame of a session's frames/ folder. With a rig, every
+// Frames in frames/<camera>/ or in the recorder's frame store.
+bool SessionHasAnyFrames(const std::string& dir, const SessionInfo& info) {
+  return SessionHasFrames(dir, info) || capture::FrameStoreReader::Exists(dir);
+}
+
+// Detects markers in every frame of a session's frames/ folder or frame store. With a rig, every
 // frame must have its camera's size there (centroids from a cropped or binned image
 // would be wrong in every pixel).
 Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, const DetectOptions& o,
                                int threads, const Rig* rig = nullptr, const std::string& rig_path = "") {
   const int F = info.frame_count, C = static_cast<int>(info.cameras.size());
-  for (const auto& cam : info.cameras)
-    if (!fs::is_directory(fs::path(dir) / "frames" / cam))
-      throw Error(dir + ": frames/" + cam + " is missing (session.json lists camera '" + cam + "')");
+  // The recorder's frame store or frames/<camera>/ files, whichever the session has.
+  const capture::SessionFrames frames(dir);
+  if (frames.layout() == capture::FrameLayout::kFiles)
+    for (const auto& cam : info.cameras)
+      if (!fs::is_directory(fs::path(dir) / "frames" / cam))
+        throw Error(dir + ": frames/" + cam + " is missing (session.json lists camera '" + cam + "')");
   Detections det;
   det.Resize(F, C);
   Progress p("detecting", long(F) * C);
@@ -62,8 +71,7 @@ Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, 
   std::string size_error;
   ParallelFor(F * C, threads, [&](int i) {
     const int f = i / C, c = i % C;
-    const std::string path = FindFrame(dir, info.cameras[c], f);
-    if (path.empty()) {
+    if (!frames.Has(c, f)) {
       std::lock_guard<std::mutex> l(mu);
       warnings.push_back("frame " + std::to_string(f) + " of " + info.cameras[c] + " is missing");
       return;
@@ -72,11 +80,16 @@ Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, 
       std::lock_guard<std::mutex> l(mu);
       if (!size_error.empty()) return;
     }
-    const Image img = ReadImage(path);
+    const Image img = frames.Read(c, f);
+    // Where the frame came from, for a message.
+    auto where = [&] {
+      const std::string file = FindFrame(dir, info.cameras[c], f);
+      return file.empty() ? dir + ": frame " + std::to_string(f) + " of " + info.cameras[c] + " (frame store)" : file;
+    };
     if (const Camera* k = cams[c]; k && (img.width != k->intrinsics.width || img.height != k->intrinsics.height)) {
       std::lock_guard<std::mutex> l(mu);
       if (size_error.empty())
-        size_error = path + ": the image is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", but " +
+        size_error = where() + ": the image is " + std::to_string(img.width) + "x" + std::to_string(img.height) + ", but " +
                      rig_path + " calibrates camera '" + k->name + "' at " + std::to_string(k->intrinsics.width) + "x" +
                      std::to_string(k->intrinsics.height);
       return;
@@ -85,7 +98,7 @@ Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, 
     det.frames[f][c] = DetectMarkers(img, o, &st);
     std::lock_guard<std::mutex> l(mu);
     if (st.rejected_large > 0 && st.blobs == st.rejected_large && img.width * img.height > 0)
-      warnings.push_back(path + ": only oversized blobs (a white or saturated frame?)");
+      warnings.push_back(where() + ": only oversized blobs (a white or saturated frame?)");
     p.Update(++done);
   });
   p.Done();
@@ -113,7 +126,8 @@ Runner SetupDetect(CLI::App* app) {
     RequireDir(a->session, "session");
     if (!a->report.empty()) RequireOutputOutsideSession(a->report, a->session);
     const SessionInfo info = ReadSessionInfo(a->session);
-    if (!SessionHasFrames(a->session, info)) throw Error(a->session + ": the session has no frames/ to detect in");
+    if (!SessionHasAnyFrames(a->session, info))
+      throw Error(a->session + ": the session has no frames to detect in (no frames/ and no frame store)");
     // The session's calibration, when it has one, checks the frames' sizes.
     const std::string rig_path = (fs::path(a->session) / "rig.json").string();
     std::optional<Rig> rig;
@@ -212,7 +226,8 @@ Runner SetupReconstruct(CLI::App* app) {
     if (fs::exists(dpath)) {
       det = ReadDetectionsCsv(dpath, info);
     } else {
-      if (!SessionHasFrames(a->session, info)) throw Error(a->session + ": no detections.csv and no frames/");
+      if (!SessionHasAnyFrames(a->session, info))
+        throw Error(a->session + ": no detections.csv, no frames/ and no frame store");
       det = DetectSessionFrames(a->session, info, a->d, a->o.threads, &rig, rig_path);
       WriteDetectionsCsv(dpath, det, info);
     }

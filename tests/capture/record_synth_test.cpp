@@ -15,6 +15,7 @@
 #include "capture/source.h"
 #include "capture/synth_source.h"
 #include "formats/session.h"
+#include "process_util.h"
 #include "test_util.h"
 
 namespace mocap::capture {
@@ -229,6 +230,25 @@ TEST(RecordSynth, FullDiskEndsTheRecordingWithASession) {
       }
   EXPECT_EQ(readable, s.cameras[0].written + s.cameras[1].written);
   EXPECT_GT(s.cameras[0].dropped_disk + s.cameras[1].dropped_disk, 0);
+}
+
+TEST(RecordSynth, ARecordedStoreIsDetectedWithoutPngFrames) {
+  // The store is the session's only copy of its frames: `mocap detect` reads it.
+  TempDir d("rec-detect");
+  auto cams = SynthCameras(2, false, "ring:2:320x256");
+  RecordOptions o;
+  o.seconds = 0.1;
+  o.fps = 60;
+  ASSERT_EQ(Record(d / "take", cams, o).ended, "complete");
+  ASSERT_FALSE(fs::exists(fs::path(d / "take") / "frames"));
+  const mocap::testing::CommandResult r = mocap::testing::RunShell(std::string(MOCAP_CLI) + " detect " + (d / "take"));
+  ASSERT_EQ(r.status, 0) << r.output;
+  const SessionInfo info = ReadSessionInfo(d / "take");
+  const Detections det = ReadDetectionsCsv(d / "take/detections.csv", info);
+  long n = 0;
+  for (const auto& f : det.frames)
+    for (const auto& c : f) n += long(c.size());
+  EXPECT_GT(n, 0);
 }
 
 TEST(RecordSynth, RefusesAnExistingSessionAndBadOptions) {
