@@ -2,6 +2,7 @@
 #include "apps/pipeline/viewer_server.h"
 
 #include <signal.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -561,6 +562,12 @@ ViewerServer::~ViewerServer() = default;
 
 int ViewerServer::Bind() {
   Impl& im = *impl_;
+  // SO_REUSEADDR only: the library's default SO_REUSEPORT lets a second viewer bind the
+  // same port and take part of the first one's requests.
+  im.svr.set_socket_options([](int sock) {
+    int yes = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof(yes));
+  });
   if (im.opt.port == 0) {
     im.port = im.svr.bind_to_any_port("127.0.0.1");
     if (im.port <= 0) throw Error("view: cannot bind a port on 127.0.0.1");

@@ -205,6 +205,24 @@ MarkerTrajectories RigidPairsWithSwap() {
   return m;
 }
 
+TEST(ViewerServer, ASecondViewerCannotTakeTheSamePort) {
+  const fs::path d = TempDir("port");
+  WriteTrc((d / "take.trc").string(), TwoMarkers());
+  fs::create_directories(d / "page");
+  WriteFileAtomic((d / "page" / "index.html").string(), "<html></html>");
+  ViewerScene scene;
+  scene.Open({(d / "take.trc").string()});
+  ViewerOptions o;
+  o.port = 0;
+  o.page_dir = (d / "page").string();
+  ViewerServer first(scene, o);
+  o.port = first.Bind();
+  ASSERT_GT(o.port, 0);
+  ViewerServer second(scene, o);
+  EXPECT_THROW(second.Bind(), Error);
+  fs::remove_all(d);
+}
+
 TEST(HtmlReport, LabelConfidenceFindsASwap) {
   std::vector<int> first;
   const auto c = LabelConfidence(RigidPairsWithSwap(), {}, &first);
