@@ -289,6 +289,13 @@ std::string ReportPath(const std::string& name) {
   if (const char* d = std::getenv("MOCAP_REPORT_DIR")) return (fs::path(d) / name).string();
   return (TempDir("pipeline_report") / name).string();
 }
+// Removes the report's temporary folder at the end of a test (kept in MOCAP_REPORT_DIR).
+struct RemoveReportDir {
+  std::string path;
+  ~RemoveReportDir() {
+    if (!std::getenv("MOCAP_REPORT_DIR")) fs::remove_all(fs::path(path).parent_path());
+  }
+};
 
 TEST(HtmlReport, ReconstructionOfASyntheticTakeIsCleanAndConfident) {
   synth::SynthSessionOptions so;
@@ -310,6 +317,7 @@ TEST(HtmlReport, ReconstructionOfASyntheticTakeIsCleanAndConfident) {
   Report fig;
   fig.Add("reconstruct", "reprojection residual RMS", rs.rms_residual_px, "px");
   const std::string p = ReportPath("reconstruction-report.html");
+  const RemoveReportDir cleanup{p};
   WriteReconstructionReportHtml(p, m, &fig, "synthetic walk, studio-8, 2 s");
   EXPECT_NE(ReadFile(p).find("LFHD"), std::string::npos);
 }
@@ -336,6 +344,7 @@ TEST(HtmlReport, CalibrationReportFromAWandCalibration) {
   EXPECT_NEAR(mean, 500.0, 1.0);  // the triangulated wand is as long as the real one
   EXPECT_GT(d.points_in_world.size(), 3 * d.wand_lengths_mm.size() - 1);
   const std::string p = ReportPath("calibration-report.html");
+  const RemoveReportDir cleanup{p};
   WriteCalibrationReportHtml(p, d);
   EXPECT_NE(ReadFile(p).find("cam7"), std::string::npos);
 }
