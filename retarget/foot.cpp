@@ -20,6 +20,7 @@ bool FootOptions::IsValid(std::string* e) const {
   if (min_frames < 1) return *e = "min plant frames must be >= 1", false;
   if (blend_frames < 0) return *e = "blend frames must be >= 0", false;
   if (!(pose_weight >= 0)) return *e = "pose weight must be >= 0", false;
+  if (!(std::abs(floor_z) < 1e3)) return *e = "the floor height must be a finite number of metres (under 1000)", false;
   return true;
 }
 

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <sstream>
 
 #include "core/error.h"
@@ -14,7 +15,7 @@
 namespace mocap {
 
 bool RetargetOptions::IsValid(std::string* e) const {
-  if (!(root_scale >= 0)) return *e = "root scale must be >= 0", false;
+  if (!(root_scale >= 0 && root_scale < 1e3)) return *e = "root scale must be 0..1000 (0: the leg-length ratio)", false;
   return feet.IsValid(e);
 }
 
@@ -23,14 +24,23 @@ JointMap ParseJointMap(const std::string& text, const std::string& path) {
   std::istringstream in(text);
   std::string line;
   long n = 0;
+  std::map<std::string, long> source_line, target_line;  // where each joint was mapped
   while (std::getline(in, line)) {
     ++n;
+    if (n == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // UTF-8 byte order mark
     const auto hash = line.find('#');
     if (hash != std::string::npos) line.resize(hash);
     std::istringstream ls(line);
     std::string a, b, extra;
     if (!(ls >> a)) continue;
     if (!(ls >> b) || (ls >> extra)) throw Error(AtLine(path, n) + "expected 'source_joint target_joint'");
+    // One joint mapped twice would leave which rotation wins to the order of the lines.
+    if (const auto it = source_line.find(a); it != source_line.end())
+      throw Error(AtLine(path, n) + "source joint '" + a + "' is mapped already (line " + std::to_string(it->second) + ")");
+    if (const auto it = target_line.find(b); it != target_line.end())
+      throw Error(AtLine(path, n) + "target joint '" + b + "' is mapped already (line " + std::to_string(it->second) + ")");
+    source_line[a] = n;
+    target_line[b] = n;
     m.pairs.push_back({a, b});
   }
   if (m.pairs.empty()) throw Error(path + ": the joint map is empty");

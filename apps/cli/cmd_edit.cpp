@@ -87,6 +87,7 @@ Runner SetupFilter(CLI::App* app) {
   return [a] {
     RequireFile(a->in, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->files.report, {a->in, a->files.skeleton});
     edit::FilterOptions f = a->f;
     f.rotations = !a->no_rot;
     f.positions = !a->no_pos;
@@ -138,6 +139,7 @@ Runner SetupResample(CLI::App* app) {
   return [a] {
     RequireFile(a->in, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->files.report, {a->in, a->files.skeleton});
     RequireRate(a->fps, "--fps");
     Validate(a->r, "resample");
     Report rep;
@@ -197,6 +199,7 @@ Runner SetupMsp(CLI::App* app) {
   return [a] {
     RequireFile(a->in, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->files.report, {a->in, a->files.skeleton});
     edit::MspOptions m = a->m;
     if (!a->gains.empty()) m.gains = ParseList(a->gains, "--gains");
     std::stringstream js(a->joints);
@@ -263,6 +266,7 @@ Runner SetupWarp(CLI::App* app) {
   return [a] {
     RequireFile(a->in, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->files.report, {a->in, a->files.skeleton});
     const auto opt = a->files.Options();
     const edit::MotionFile f = edit::ReadMotionFile(a->in, opt);
     edit::WarpOptions w = a->w;
@@ -328,12 +332,14 @@ Runner SetupBlend(CLI::App* app) {
       throw UsageError("blend: --window-seconds must be a positive number of seconds");
     for (const auto& p : a->in) RequireFile(p, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->files.report, {a->in[0], a->in[1], a->files.skeleton});
     const auto opt = a->files.Options();
     const edit::MotionFile A = edit::ReadMotionFile(a->in[0], opt);
     const edit::MotionFile B = edit::ReadMotionFile(a->in[1], opt);
     if (A.skeleton.num_channels() != B.skeleton.num_channels() || A.skeleton.num_joints() != B.skeleton.num_joints())
       throw Error(a->in[1] + ": its skeleton differs from " + a->in[0] + "'s");
-    if (std::abs(A.motion.frame_time - B.motion.frame_time) > 1e-6 * A.motion.frame_time)
+    // 0.1%: a frame time printed with few digits (CMU's .0083333) is still 120 Hz.
+    if (std::abs(A.motion.frame_time - B.motion.frame_time) > 1e-3 * A.motion.frame_time)
       throw Error(a->in[1] + ": its frame rate (" + FormatNumber(1 / B.motion.frame_time) + " Hz) differs from " +
                   a->in[0] + "'s (" + FormatNumber(1 / A.motion.frame_time) +
                   " Hz); resample it first: mocap edit resample");

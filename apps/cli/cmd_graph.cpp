@@ -54,6 +54,11 @@ Runner SetupBuild(CLI::App* app) {
   return [a] {
     for (const auto& c : a->clips) RequireFile(c, "clip");
     RequireOutput(a->out);
+    std::vector<std::string> inputs = a->clips;
+    inputs.push_back(a->skeleton);
+    inputs.push_back(a->map);
+    RequireNotAnInput(a->out, inputs);
+    RequireNotAnInput(a->report, inputs);
     Validate(a->g, "graph build");
     edit::MotionFileOptions fo;
     fo.units_per_metre = ParseUnitsPerMetre(a->units);

@@ -328,6 +328,10 @@ Runner SetupSolve(CLI::App* app) {
     Validate(a->feet, "solve");
     RequireFile(a->in, "marker file");
     RequireOutput(a->out);
+    {
+      const std::vector<std::string> inputs = {a->in, a->calibrate, a->skeleton, a->markerset};
+      for (const std::string* o : {&a->out, &a->report, &a->subject_bvh, &a->subject_markers}) RequireNotAnInput(*o, inputs);
+    }
     for (const std::string& o : {a->out, a->subject_bvh}) {  // checked before the solve
       const std::string e = LowerExtension(o);
       if (!o.empty() && e != ".bvh" && e != ".amc")

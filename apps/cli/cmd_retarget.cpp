@@ -1,9 +1,11 @@
 // `mocap retarget`: a motion onto another skeleton (other proportions, other joint
 // names through a map file), root path scaled, foot plants held.
+#include <filesystem>
 #include <iostream>
 
 #include "apps/cli/command.h"
 #include "apps/cli/options.h"
+#include "formats/convert.h"
 #include "retarget/motion_io.h"
 #include "retarget/retarget.h"
 
@@ -38,6 +40,13 @@ Runner SetupRetarget(CLI::App* app) {
     RequireFile(a->in, "motion");
     RequireFile(a->target, "target skeleton");
     RequireOutput(a->out);
+    {
+      const std::string in_asf =
+          a->asf.empty() && LowerExtension(a->in) == ".amc" ? std::filesystem::path(a->in).replace_extension(".asf").string() : a->asf;
+      const std::vector<std::string> inputs = {a->in, in_asf, a->target, a->map};
+      RequireNotAnInput(a->out, inputs);
+      RequireNotAnInput(a->report, inputs);
+    }
     const MotionWriteOptions wo = ParseMotionWriteOptions(a->units, a->up, a->order);
     Skeleton src, dst;
     Motion m, unused;

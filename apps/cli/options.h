@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "core/error.h"
 #include "formats/report.h"
@@ -60,6 +61,19 @@ inline void RequireOutputOutsideSession(const std::string& out, const std::strin
 inline void RequireRate(double fps, const std::string& flag) {
   if (!(std::isfinite(fps) && fps > 0 && fps <= 1e6))
     throw UsageError(flag + " must be a frame rate in frames per second (0 < fps <= 1e6)");
+}
+// Refuses OUT when it is one of INPUTS (empty entries skipped): an output written there
+// would replace what the command reads, and a report over a take loses the take. An AMC
+// output also writes its ASF beside it, which must not be an input either.
+inline void RequireNotAnInput(const std::string& out, const std::vector<std::string>& inputs) {
+  if (out.empty()) return;
+  std::vector<std::string> outs = {out};
+  auto ext = std::filesystem::path(out).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == ".amc") outs.push_back(std::filesystem::path(out).replace_extension(".asf").string());
+  for (const std::string& o : outs)
+    for (const std::string& in : inputs)
+      if (!in.empty() && SamePath(o, in)) throw UsageError(o + ": the output would replace the input " + in);
 }
 inline std::string FormatNumber(double v) {
   std::ostringstream o;

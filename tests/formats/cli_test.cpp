@@ -97,6 +97,17 @@ TEST(Cli, OutputsNeverReplaceInputs) {
   r = RunCli("convert " + tmp / "m.amc " + tmp / "m.amc");
   EXPECT_EQ(r.status, 2) << r.out;
   EXPECT_EQ(ReadFile(tmp / "m.asf"), asf_before);
+  // A graph written over a clip, a report written over the motion it reports on.
+  WriteFileAtomic(tmp / "a.bvh", kTinyBvh);
+  WriteFileAtomic(tmp / "b.bvh", kTinyBvh);
+  r = RunCli("graph build " + tmp / "a.bvh " + tmp / "b.bvh --out " + tmp / "b.bvh");
+  EXPECT_EQ(r.status, 2) << r.out;
+  r = RunCli("edit filter " + tmp / "a.bvh --out " + tmp / "f.bvh --report " + tmp / "a.bvh");
+  EXPECT_EQ(r.status, 2) << r.out;
+  r = RunCli("retarget " + tmp / "a.bvh --skeleton " + tmp / "b.bvh --out " + tmp / "b.bvh");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_EQ(ReadFile(tmp / "a.bvh"), kTinyBvh);
+  EXPECT_EQ(ReadFile(tmp / "b.bvh"), kTinyBvh);
 }
 
 TEST(Cli, OrderNamesTheFileAxesAndRatesAreChecked) {

@@ -87,6 +87,19 @@ TEST(Retarget, JointMapErrorsNameTheLine) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("map.txt:2:"), std::string::npos);
   }
+  // A joint mapped twice, either side: which line wins would be left to their order.
+  for (const char* text : {"Hips root\nSpine chest\nHips pelvis\n", "Hips root\nSpine root\n"}) {
+    try {
+      ParseJointMap(text, "dup.txt");
+      ADD_FAILURE() << text;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("is mapped already (line 1)"), std::string::npos) << e.what();
+    }
+  }
+  // A byte order mark before the first line is not part of the joint's name.
+  const JointMap m = ParseJointMap("\xEF\xBB\xBFHips root\r\n", "bom.txt");
+  ASSERT_EQ(m.pairs.size(), 1u);
+  EXPECT_EQ(m.pairs[0].first, "Hips");
 }
 
 }  // namespace
