@@ -45,6 +45,8 @@ SessionInfo ReadSessionInfo(const std::string& dir) {
   for (const auto& c : j["cameras"]) {
     if (!c.is_string() || c.get<std::string>().empty())
       throw Error(path + ": 'cameras' must hold non-empty names");
+    if (const std::string why = CameraNameProblem(c.get<std::string>()); !why.empty())
+      throw Error(path + ": " + why);
     if (std::find(s.cameras.begin(), s.cameras.end(), c.get<std::string>()) != s.cameras.end())
       throw Error(path + ": camera '" + c.get<std::string>() + "' is listed twice");
     s.cameras.push_back(c);
@@ -78,6 +80,15 @@ std::string FindFrame(const std::string& dir, const std::string& camera, int ind
     const std::string p = FramePath(dir, camera, index, ext);
     if (fs::exists(p)) return p;
   }
+  return "";
+}
+
+std::string CameraNameProblem(const std::string& name) {
+  if (name.empty()) return "a camera name is empty";
+  if (name == "." || name == "..") return "camera name '" + name + "' is not a folder name";
+  for (unsigned char c : name)
+    if (c == '/' || c == '\\' || c < 0x20 || c == 0x7f)
+      return "camera name '" + name + "' holds a path separator or control character";
   return "";
 }
 

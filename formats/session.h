@@ -25,6 +25,9 @@ std::string FramePath(const std::string& session_dir, const std::string& camera,
                       const std::string& ext = "png");
 // Finds the frame as .png or .pgm; empty string if neither exists.
 std::string FindFrame(const std::string& session_dir, const std::string& camera, int index);
+// A camera name must serve as a folder name under frames/: not empty, no '/' or '\\',
+// not "." or "..", no control characters. Returns "" when it does, else why not.
+std::string CameraNameProblem(const std::string& name);
 bool SessionHasFrames(const std::string& session_dir, const SessionInfo& info);
 
 // detections.csv: header "frame,camera,x,y,area,intensity"; camera by name.

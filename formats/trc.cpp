@@ -113,9 +113,19 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
   MarkerTrajectories m;
   m.fps = rate;
   m.Resize(static_cast<int>(nframes), names);
+  long first_frame = 1;
   for (long r = 0; r < nframes; ++r) {
     SplitFields(rows[r].text, '\t', &f);
     const long rl = rows[r].line;
+    // Frame# counts the rows: a skipped or repeated number is a lost or doubled row,
+    // which would shift every later sample in time.
+    long fr;
+    if (!ParseInt(Trim(f[0]), &fr) || fr < 0 || fr > 1000000000)
+      throw Error(AtLine(path, rl) + "Frame# '" + std::string(Trim(f[0])) + "' is not a frame number");
+    if (r == 0) first_frame = fr;
+    else if (fr != first_frame + r)
+      throw Error(AtLine(path, rl) + "Frame# " + std::to_string(fr) + " where " + std::to_string(first_frame + r) +
+                  " follows (rows must be consecutive frames)");
     for (long k = 0; k < count; ++k) {
       const size_t c0 = 2 + 3 * size_t(k);
       if (c0 >= f.size()) break;
@@ -137,11 +147,7 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
   }
   if (info) {
     info->units = units;
-    long first;
-    if (!rows.empty()) {
-      SplitFields(rows[0].text, '\t', &f);
-      if (ParseInt(Trim(f[0]), &first) && first >= 0 && first < 1000000000) info->first_frame = int(first);
-    }
+    info->first_frame = int(first_frame);
   }
   return m;
 }

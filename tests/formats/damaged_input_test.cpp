@@ -20,6 +20,7 @@
 #include "formats/convert.h"
 #include "formats/markers_csv.h"
 #include "formats/markerset_json.h"
+#include "formats/session.h"
 #include "formats/trc.h"
 #include "test_util.h"
 
@@ -219,6 +220,34 @@ TEST(DamagedTrc, AByteOrderMarkAndTheFirstFrameNumberAreRead) {
   EXPECT_EQ(r.num_frames, 3);
   EXPECT_EQ(info.first_frame, 100);
   EXPECT_NEAR(r.at(2, 0).x(), 0.002, 1e-12);
+}
+
+TEST(DamagedTrc, ASkippedOrRepeatedFrameNumberIsAnErrorAtItsRow) {
+  MarkerTrajectories m;
+  m.fps = 100;
+  m.Resize(4, {"A"});
+  for (int f = 0; f < 4; ++f) m.at(f, 0) = Eigen::Vector3d(0.001 * f, 0, 0);
+  TrcWriteOptions o;
+  o.first_frame = 500;
+  const std::string text = TrcToString(m, "x.trc", o);
+  for (const auto& [from, to] : std::vector<std::pair<std::string, std::string>>{
+           {"\n502\t", "\n503\t"}, {"\n502\t", "\n501\t"}, {"\n502\t", "\n502.5\t"}}) {
+    std::string bad = text;
+    bad.replace(bad.find(from), from.size(), to);
+    const std::string e = ErrorOf([&] { ParseTrc(bad, "x.trc"); });
+    EXPECT_NE(e.find("x.trc:9:"), std::string::npos) << to << ": " << e;  // the third row
+  }
+}
+
+TEST(SessionJson, CameraNamesMustBeFolderNames) {
+  testing::TempDir tmp("session-names");
+  for (const char* name : {"../x", "a/b", "..", ""}) {
+    WriteFileAtomic(tmp / "session.json", std::string(R"({"format":"mocap-session/1","fps":100,"frame_count":1,"cameras":[")") +
+                                              name + "\"]}");
+    EXPECT_THROW(ReadSessionInfo(tmp.str()), Error) << name;
+  }
+  WriteFileAtomic(tmp / "session.json", R"({"format":"mocap-session/1","fps":100,"frame_count":1,"cameras":["cam 0"]})");
+  EXPECT_EQ(ReadSessionInfo(tmp.str()).cameras[0], "cam 0");
 }
 
 TEST(Convert, TheFirstFrameNumberCrossesFormats) {
