@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <filesystem>
 
 #include "core/error.h"
 #include "formats/asf_amc.h"
@@ -11,6 +12,11 @@
 namespace mocap::edit {
 
 namespace {
+// FILE.amc's skeleton by default: FILE.asf.
+std::string BesideAsf(const std::string& amc) {
+  return std::filesystem::path(amc).replace_extension(".asf").string();
+}
+
 std::string Extension(const std::string& path) {
   const auto dot = path.find_last_of('.');
   std::string e = dot == std::string::npos ? "" : path.substr(dot + 1);
@@ -30,15 +36,17 @@ MotionFile ReadMotionFile(const std::string& path, const MotionFileOptions& opt)
     out.skeleton = std::move(f.skeleton);
     out.motion = std::move(f.motion);
   } else if (ext == "amc") {
-    if (opt.skeleton.empty()) throw Error(path + ": an AMC motion needs its ASF skeleton (--skeleton FILE.asf)");
-    const AsfSkeleton asf = ReadAsf(opt.skeleton);
+    const std::string asf_path = opt.skeleton.empty() ? BesideAsf(path) : opt.skeleton;
+    if (!std::filesystem::is_regular_file(asf_path))
+      throw Error(path + ": an AMC motion needs its ASF skeleton (--skeleton FILE.asf, or " + BesideAsf(path) + ")");
+    const AsfSkeleton asf = ReadAsf(asf_path);
     AmcMotion amc = ReadAmc(path, asf);
     amc.frame_time = 1.0 / opt.amc_fps;
     AsfConvertOptions c;
     c.up = opt.up;
     AsfAmcToMotion(asf, amc, c, &out.skeleton, &out.motion);
   } else {
-    throw Error(path + ": not a motion file (expected .bvh or .amc)");
+    throw UsageError(path + ": not a motion file (expected .bvh or .amc)");
   }
   if (out.motion.num_frames < 1) throw Error(path + ": the motion has no frames");
   return out;
@@ -46,7 +54,24 @@ MotionFile ReadMotionFile(const std::string& path, const MotionFileOptions& opt)
 
 void WriteMotionFile(const std::string& path, const Skeleton& skel, const Motion& motion,
                      const MotionFileOptions& opt) {
-  if (Extension(path) != "bvh") throw Error(path + ": motions are written as BVH (.bvh)");
+  const std::string ext = Extension(path);
+  if (ext == "amc") {
+    // The ASF goes beside the AMC; it must not replace the one the input was read with.
+    const std::string asf_path = BesideAsf(path);
+    std::error_code ec;
+    if (!opt.skeleton.empty() && std::filesystem::weakly_canonical(asf_path, ec) ==
+                                     std::filesystem::weakly_canonical(opt.skeleton, ec))
+      throw UsageError(path + ": its skeleton " + asf_path + " would replace the input's; write the AMC under another name");
+    AsfConvertOptions c;
+    c.up = opt.up;
+    AsfSkeleton asf;
+    AmcMotion amc;
+    MotionToAsfAmc(skel, motion, c, &asf, &amc);
+    WriteAsf(asf_path, asf);
+    WriteAmc(path, asf, amc, 10);  // the digits of the BVH output below
+    return;
+  }
+  if (ext != "bvh") throw UsageError(path + ": motions are written as .bvh or .amc (with its .asf beside)");
   BvhWriteOptions w;
   w.file_units_per_metre = opt.units_per_metre;
   w.up = opt.up;

@@ -18,6 +18,9 @@
 namespace mocap {
 namespace {
 
+// msp without gains through an AMC written with 10 significant digits: radians and metres.
+constexpr double kAmcRoundTrip = 1e-6;
+
 int RunCli(const std::string& args, std::string* out = nullptr) {
   const std::string cmd = std::string(MOCAP_CLI) + " " + args + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
@@ -57,6 +60,25 @@ TEST(EditCli, IdentityOperationsReturnTheMotionUnchanged) {
   }
   EXPECT_LT(dm, 1e-9);
   EXPECT_LT(dw, 1e-9);
+}
+
+TEST(EditCli, AcclaimInAcclaimOut) {
+  // An AMC with its ASF beside it (no --skeleton), edited into an AMC: the ASF is
+  // written beside the output, and msp without gains gives the motion back.
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  testing::TempDir dir("edit-amc");
+  std::filesystem::copy_file(data + "/cmu/01.asf", dir / "take.asf");
+  std::filesystem::copy_file(data + "/cmu/01_01.amc", dir / "take.amc");
+  std::string log;
+  ASSERT_EQ(RunCli("edit msp " + dir / "take.amc --out " + dir / "same.amc", &log), 0) << log;
+  ASSERT_TRUE(std::filesystem::exists(dir / "same.asf"));
+  ASSERT_EQ(RunCli("convert " + dir / "take.amc " + dir / "a.bvh --precision 12", &log), 0) << log;
+  ASSERT_EQ(RunCli("convert " + dir / "same.amc " + dir / "b.bvh --precision 12", &log), 0) << log;
+  const BvhFile a = ReadBvh(dir / "a.bvh"), b = ReadBvh(dir / "b.bvh");
+  ASSERT_EQ(a.motion.values.size(), b.motion.values.size());
+  double d = 0;
+  for (size_t i = 0; i < a.motion.values.size(); ++i) d = std::max(d, std::abs(a.motion.values[i] - b.motion.values[i]));
+  EXPECT_LT(d, kAmcRoundTrip);
 }
 
 TEST(EditCli, CommandsRunAndUsageErrorsExitTwo) {
