@@ -7,6 +7,7 @@
 #include "apps/cli/options.h"
 #include "formats/convert.h"
 #include "retarget/motion_io.h"
+#include "retarget/graph_clips.h"
 #include "retarget/retarget.h"
 
 namespace mocap::cli {
@@ -60,8 +61,14 @@ Runner SetupRetarget(CLI::App* app) {
       RequireFile(a->map, "joint map");
       map = ReadJointMap(a->map);
     }
+    // The source first re-rested in the target's rest posture (as graph build does), so
+    // that rest poses oriented differently (a T-pose against an A-pose, a skeleton
+    // facing another way) keep the pose relative to the body rather than the raw angles.
+    Skeleton rested;
+    Motion rested_motion;
+    graph::RestOnTarget(src, m, dst, map, &rested, &rested_motion);
     RetargetSummary s;
-    const Motion out = Retarget(src, m, dst, map, a->o, &s);
+    const Motion out = Retarget(rested, rested_motion, dst, map, a->o, &s);
     WriteMotion(a->out, dst, out, wo);
     Report rep;
     rep.Add("retarget", "frames", m.num_frames, "count");

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 
 #include "core/body_model.h"
+#include "core/rotation.h"
 #include "data-synth/performer.h"
 #include "formats/bvh.h"
 #include "test_util.h"
@@ -18,6 +19,8 @@
 namespace mocap {
 namespace {
 
+// Joint positions after retargeting onto the same bones turned at rest (BVH text, cm).
+constexpr double kTurnedRestJointM = 1e-4;
 // msp without gains through an AMC written with 10 significant digits: radians and metres.
 constexpr double kAmcRoundTrip = 1e-6;
 
@@ -60,6 +63,37 @@ TEST(EditCli, IdentityOperationsReturnTheMotionUnchanged) {
   }
   EXPECT_LT(dm, 1e-9);
   EXPECT_LT(dw, 1e-9);
+}
+
+TEST(RetargetCli, ARestPoseFacingAnotherWayKeepsThePose) {
+  // The target is the walk's own skeleton with every bone turned 90 degrees about the
+  // vertical: same lengths, rest pose facing another way. The pose must carry over as
+  // the body's (every joint where the source's is), not as the raw angles.
+  testing::TempDir dir("retarget-turned");
+  const std::string in = WriteWalk(dir, "walk.bvh", 3, 1.5);
+  Skeleton turned = BuiltinSkeleton();
+  const Eigen::Matrix3d R = AxisRotation(2, kPi / 2);
+  for (Joint& j : turned.joints)
+    if (j.parent >= 0) j.offset = R * j.offset;
+  Motion rest;
+  rest.Resize(1, turned.num_channels());
+  WriteBvh(dir / "turned.bvh", turned, rest);
+  std::string log;
+  ASSERT_EQ(RunCli("retarget " + in + " --skeleton " + dir / "turned.bvh --no-lock-feet --out " + dir / "out.bvh", &log), 0)
+      << log;
+  const BvhFile a = ReadBvh(in), b = ReadBvh(dir / "out.bvh");
+  ASSERT_EQ(a.motion.num_frames, b.motion.num_frames);
+  std::vector<Eigen::Isometry3d> A, B;
+  double worst = 0;
+  for (int f = 0; f < a.motion.num_frames; f += 10) {
+    a.skeleton.ForwardKinematics(a.motion.frame(f), &A);
+    b.skeleton.ForwardKinematics(b.motion.frame(f), &B);
+    for (int j = 0; j < a.skeleton.num_joints(); ++j) {
+      const int k = b.skeleton.Find(a.skeleton.joints[j].name);
+      if (k >= 0) worst = std::max(worst, (A[j].translation() - B[k].translation()).norm());
+    }
+  }
+  EXPECT_LT(worst, kTurnedRestJointM);
 }
 
 TEST(EditCli, AcclaimInAcclaimOut) {
