@@ -351,6 +351,15 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
   }
   out.header_frames = claimed;
   out.first_frame = static_cast<int>(h_first);
+  // The header's 16-bit first frame saturates at 65535: TRIAL:ACTUAL_START_FIELD holds
+  // the whole number (two 16-bit words, low first).
+  if (h_first == 65535 && P.Has("TRIAL", "ACTUAL_START_FIELD")) {
+    const auto s = P.Numbers("TRIAL", "ACTUAL_START_FIELD");
+    if (s.size() >= 2) {
+      const long first = long(uint16_t(int16_t(s[0]))) | (long(uint16_t(int16_t(s[1]))) << 16);
+      if (first >= 65535 && first < 2000000000) out.first_frame = static_cast<int>(first);
+    }
+  }
   long frames = claimed;
   if (frame_bytes > 0) {
     const size_t stored = (bytes.size() - data_at) / frame_bytes;

@@ -269,6 +269,10 @@ TEST(Convert, TheFirstFrameNumberCrossesFormats) {
   ASSERT_EQ(b.markers.num_frames, 4);
   EXPECT_NEAR(b.markers.at(3, 0).x(), 0.003, 1e-7);
   EXPECT_FALSE(b.markers.valid(2, 1));
+  // Beyond the header's 16 bits, from TRIAL:ACTUAL_START_FIELD.
+  o.first_frame = 70000;
+  WriteC3d(tmp / "far.c3d", m, o);
+  EXPECT_EQ(ReadC3dFile(tmp / "far.c3d").first_frame, 70000);
   // A C3D in metres converts to a TRC in millimetres, at the TRC's full precision.
   C3dWriteOptions om;
   om.units = "m";
