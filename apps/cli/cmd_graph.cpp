@@ -90,6 +90,10 @@ Runner SetupBuild(CLI::App* app) {
     }
     graph::GraphBuildSummary s;
     const graph::MotionGraph g = graph::BuildMotionGraph(skel, clips, a->clips, a->g, &s);
+    // A graph with nothing to walk is no result: said before anything is written.
+    if (s.frames_kept == 0)
+      throw Error(a->out + ": no frames are left to walk (no transitions join the clips into a loop at --threshold " +
+                  FormatNumber(a->g.threshold_m) + " m; give longer clips or a larger threshold)");
     graph::SaveMotionGraph(a->out, g);
     const graph::TransitionJumpSummary jumps = graph::MeasureTransitionJumps(g);
     int between = 0;

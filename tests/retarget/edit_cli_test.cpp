@@ -134,6 +134,19 @@ TEST(EditCli, CommandsRunAndUsageErrorsExitTwo) {
   EXPECT_FALSE(std::filesystem::exists(dir / "m.bvh"));
 }
 
+TEST(GraphCli, AGraphWithNothingToWalkIsAnError) {
+  // Half a second of walk: too short for any transition loop, so every frame is cut.
+  testing::TempDir dir("graph-short");
+  BvhFile w = ReadBvh(WriteWalk(dir, "w.bvh", 5, 1.5));
+  w.motion.num_frames = 60;  // the first 60 frames
+  w.motion.values.resize(size_t(60) * w.motion.num_channels);
+  WriteBvh(dir / "short.bvh", w.skeleton, w.motion);
+  std::string log;
+  EXPECT_EQ(RunCli("graph build " + dir / "short.bvh --out " + dir / "g.json", &log), 1) << log;
+  EXPECT_NE(log.find("no frames are left to walk"), std::string::npos) << log;
+  EXPECT_FALSE(std::filesystem::exists(dir / "g.json"));
+}
+
 TEST(GraphCli, BuildInfoWalk) {
   testing::TempDir dir("graph-cli");
   std::string clips;
