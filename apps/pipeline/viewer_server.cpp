@@ -9,6 +9,8 @@
 #include <chrono>
 #include <csignal>
 #include <cmath>
+#include <limits>
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -471,13 +473,19 @@ struct ViewerServer::Impl {
 
 namespace {
 
+// A whole number from 0 to 2^31 - 1 (an index); anything else is refused, not wrapped.
+int ParseIndex(const std::string& v, const std::string& what) {
+  errno = 0;
+  char* end = nullptr;
+  const long long n = std::strtoll(v.c_str(), &end, 10);
+  if (v.empty() || *end || errno == ERANGE || n < 0 || n > std::numeric_limits<int>::max())
+    throw Error(what + " '" + v + "' is not an index");
+  return static_cast<int>(n);
+}
+
 int IntParam(const httplib::Request& req, const char* key) {
   if (!req.has_param(key)) throw Error(std::string("missing parameter '") + key + "'");
-  const std::string v = req.get_param_value(key);
-  char* end = nullptr;
-  const long n = std::strtol(v.c_str(), &end, 10);
-  if (v.empty() || *end) throw Error(std::string("parameter '") + key + "' is not a number");
-  return static_cast<int>(n);
+  return ParseIndex(req.get_param_value(key), std::string("parameter '") + key + "'");
 }
 
 void SendJson(httplib::Response& res, const json& j) {
@@ -509,7 +517,13 @@ ViewerServer::ViewerServer(const ViewerScene& scene, const ViewerOptions& opt)
     SendJson(res, im->scene.SceneJson());
   });
   svr.Get(R"(/api/item/(\d+))", [im](const httplib::Request& req, httplib::Response& res) {
-    const size_t i = std::stoul(req.matches[1]);
+    size_t i = 0;
+    try {
+      i = static_cast<size_t>(ParseIndex(req.matches[1], "item"));
+    } catch (const Error& e) {
+      res.status = 404;
+      return SendJson(res, {{"error", e.what()}});
+    }
     if (i >= im->scene.items().size()) {
       res.status = 404;
       return SendJson(res, {{"error", "no item " + std::to_string(i)}});
@@ -518,7 +532,7 @@ ViewerServer::ViewerServer(const ViewerScene& scene, const ViewerOptions& opt)
   });
   svr.Get(R"(/api/session/(\d+)/view)", [im](const httplib::Request& req, httplib::Response& res) {
     try {
-      SendJson(res, im->scene.CameraViewJson(std::stoi(req.matches[1]), IntParam(req, "camera"),
+      SendJson(res, im->scene.CameraViewJson(ParseIndex(req.matches[1], "session"), IntParam(req, "camera"),
                                              IntParam(req, "frame")));
     } catch (const Error& e) {
       res.status = 404;
@@ -528,7 +542,7 @@ ViewerServer::ViewerServer(const ViewerScene& scene, const ViewerOptions& opt)
   svr.Get(R"(/api/session/(\d+)/image)", [im](const httplib::Request& req, httplib::Response& res) {
     try {
       Image img;
-      if (!im->scene.FrameImage8(std::stoi(req.matches[1]), IntParam(req, "camera"), IntParam(req, "frame"),
+      if (!im->scene.FrameImage8(ParseIndex(req.matches[1], "session"), IntParam(req, "camera"), IntParam(req, "frame"),
                                  &img)) {
         res.status = 404;
         return SendJson(res, {{"error", "no image for this frame"}});
