@@ -96,6 +96,9 @@ bool RecordOptions::IsValid(std::string* error) const {
   if (!(fps > 0 && fps <= 10000)) return fail("fps must be in (0, 10000]");
   if (!(seconds > 0 && seconds * fps <= 1e8)) return fail("seconds must be positive (at most 1e8 frames)");
   if (!(stall_timeout_s > 0)) return fail("stall timeout must be positive");
+  if (!(store.sync_interval_s >= 0 && store.sync_interval_s < 1e6))
+    return fail("sync interval must be 0 (never) or a positive number of seconds");
+  if (!(exposure_us >= 0 && exposure_us < 1e8)) return fail("exposure must be 0 (the camera's) or a positive number of microseconds");
   if (!region.empty() && region.size() != 4) return fail("region is x,y,width,height");
   if (!pixel_format.empty() && pixel_format != "Mono8" && pixel_format != "Mono16")
     return fail("pixel format must be Mono8 or Mono16");
@@ -176,10 +179,6 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
   }
   if (fs::exists(fs::path(dir) / "session.json") || FrameStoreReader::Exists(dir))
     throw Error(dir + ": already holds a session (choose a new --out folder)");
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) throw Error(dir + ": cannot create: " + ec.message());
-
   std::vector<std::unique_ptr<CamState>> st;
   std::vector<std::string> names;
   for (int c = 0; c < n; ++c) {
@@ -223,6 +222,10 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
       throw Error("cannot configure camera " + who + ": " + e.what());
     }
   }
+  // Only now the session folder: a refused setting leaves nothing behind.
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw Error(dir + ": cannot create: " + ec.message());
 
   const int64_t total = std::llround(opt.seconds * opt.fps);
   const double tol = opt.sync_tolerance_ms >= 0 ? opt.sync_tolerance_ms * 1e-3 : 0.25 / opt.fps;

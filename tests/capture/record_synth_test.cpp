@@ -262,6 +262,17 @@ TEST(RecordSynth, RefusesAnExistingSessionAndBadOptions) {
   EXPECT_THROW(Record(d / "take", again, o), Error);
   o.fps = -1;
   EXPECT_THROW(Record(d / "other", again, o), UsageError);
+  o.fps = 100;
+  o.exposure_us = -5;
+  EXPECT_THROW(Record(d / "other", again, o), UsageError);
+  o.exposure_us = 0;
+  o.store.sync_interval_s = -1;
+  EXPECT_THROW(Record(d / "other", again, o), UsageError);
+  o.store.sync_interval_s = 1;
+  // A region the camera refuses: an error, and no session folder left behind.
+  o.region = {2000, 0, 10, 10};
+  EXPECT_THROW(Record(d / "roi", again, o), Error);
+  EXPECT_FALSE(fs::exists(d / "roi"));
 }
 
 }  // namespace
