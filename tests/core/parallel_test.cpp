@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <mutex>
 #include <set>
 #include <stdexcept>
@@ -50,6 +51,10 @@ TEST(ParallelFor, TheFirstErrorIsRethrownAndStopsTheRest) {
       ParallelFor(10000, threads, [&](int i) {
         ++ran;
         if (i == 3) throw std::runtime_error("item 3 failed");
+        // The other items take a while, so that the other thread cannot run through all
+        // of them in the moment the failing one takes to unwind (on a loaded machine it
+        // once did, with trivial items): the rest would need over 2 s.
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
       });
       ADD_FAILURE() << "no exception";
     } catch (const std::runtime_error& e) {
