@@ -72,6 +72,14 @@ struct TempFile {
 };
 }  // namespace
 
+bool SamePath(const std::string& a, const std::string& b) {
+  std::error_code ec;
+  const auto pa = std::filesystem::weakly_canonical(a, ec);
+  if (ec) return false;
+  const auto pb = std::filesystem::weakly_canonical(b, ec);
+  return !ec && pa == pb;
+}
+
 void RemoveTempFilesOnSignal() {
   // A signal the process was started ignoring (a background job's SIGINT) stays ignored.
   for (int sig : {SIGINT, SIGTERM, SIGHUP}) {

@@ -12,6 +12,9 @@ std::string ReadFile(const std::string& path);
 // Through a symbolic link the file it points to is replaced; an existing file keeps its
 // permissions, and one this process may not write is refused.
 void WriteFileAtomic(const std::string& path, std::string_view data);
+// Whether two paths name the same file (through links and "..", also for a file not yet
+// there); false when either cannot be resolved.
+bool SamePath(const std::string& a, const std::string& b);
 // Installs SIGINT/SIGTERM/SIGHUP handlers that remove the temporary files of writes in
 // progress, then end the process by the signal as before.
 void RemoveTempFilesOnSignal();

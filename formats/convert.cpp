@@ -57,14 +57,6 @@ std::string Fmt(const char* f, double v) {
   return b;
 }
 
-bool SameFile(const std::string& a, const std::string& b) {
-  std::error_code ec;
-  const auto pa = std::filesystem::weakly_canonical(a, ec);
-  if (ec) return false;
-  const auto pb = std::filesystem::weakly_canonical(b, ec);
-  return !ec && pa == pb;
-}
-
 std::string AsfFor(const std::string& amc, const ConvertOptions& opt) {
   if (!opt.skeleton.empty()) return opt.skeleton;
   std::filesystem::path p(amc);
@@ -127,7 +119,7 @@ std::string ConvertFile(const std::string& in, const std::string& out, const Con
       asf_path = opt.skeleton;
       if (asf_path.empty() || ki == FileKind::kAmc) asf_path = std::filesystem::path(out).replace_extension(".asf").string();
       for (const std::string& i : {in, in_asf})
-        if (!i.empty() && SameFile(asf_path, i))
+        if (!i.empty() && SamePath(asf_path, i))
           throw UsageError(out + ": its skeleton " + asf_path + " would replace the input " + i +
                            "; write the AMC under another name");
     }

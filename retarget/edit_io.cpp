@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include "core/error.h"
+#include "core/fileio.h"
 #include "formats/asf_amc.h"
 #include "formats/bvh.h"
 
@@ -58,9 +59,7 @@ void WriteMotionFile(const std::string& path, const Skeleton& skel, const Motion
   if (ext == "amc") {
     // The ASF goes beside the AMC; it must not replace the one the input was read with.
     const std::string asf_path = BesideAsf(path);
-    std::error_code ec;
-    if (!opt.skeleton.empty() && std::filesystem::weakly_canonical(asf_path, ec) ==
-                                     std::filesystem::weakly_canonical(opt.skeleton, ec))
+    if (!opt.skeleton.empty() && SamePath(asf_path, opt.skeleton))
       throw UsageError(path + ": its skeleton " + asf_path + " would replace the input's; write the AMC under another name");
     AsfConvertOptions c;
     c.up = opt.up;

@@ -195,8 +195,7 @@ MotionGraph BuildMotionGraph(const Skeleton& skel, const std::vector<Motion>& cl
     if (clips[c].num_channels != skel.num_channels())
       throw Error(name + ": its channels differ from the graph's skeleton (" + std::to_string(clips[c].num_channels) +
                   " vs " + std::to_string(skel.num_channels()) + ")");
-    // 0.1%: a frame time printed with few digits (CMU's .0083333) is still 120 Hz.
-    if (std::abs(clips[c].frame_time - ft) > 1e-3 * ft)
+    if (!SameFrameTime(clips[c].frame_time, ft))
       throw Error(name + ": its frame rate differs from the first clip's (resample it first: mocap edit resample)");
   }
   MotionGraph g;

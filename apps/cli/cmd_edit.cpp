@@ -338,8 +338,7 @@ Runner SetupBlend(CLI::App* app) {
     const edit::MotionFile B = edit::ReadMotionFile(a->in[1], opt);
     if (A.skeleton.num_channels() != B.skeleton.num_channels() || A.skeleton.num_joints() != B.skeleton.num_joints())
       throw Error(a->in[1] + ": its skeleton differs from " + a->in[0] + "'s");
-    // 0.1%: a frame time printed with few digits (CMU's .0083333) is still 120 Hz.
-    if (std::abs(A.motion.frame_time - B.motion.frame_time) > 1e-3 * A.motion.frame_time)
+    if (!SameFrameTime(B.motion.frame_time, A.motion.frame_time))
       throw Error(a->in[1] + ": its frame rate (" + FormatNumber(1 / B.motion.frame_time) + " Hz) differs from " +
                   a->in[0] + "'s (" + FormatNumber(1 / A.motion.frame_time) +
                   " Hz); resample it first: mocap edit resample");

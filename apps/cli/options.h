@@ -11,6 +11,8 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/fileio.h"
+#include "formats/convert.h"
 #include "formats/report.h"
 
 namespace mocap::cli {
@@ -29,13 +31,6 @@ inline void RequireOutput(const std::string& p) {
 }
 // An output must not replace one of the command's inputs (editing a motion file in place
 // is allowed where a command says so; a session's own files never are).
-inline bool SamePath(const std::string& a, const std::string& b) {
-  std::error_code ec;
-  const auto pa = std::filesystem::weakly_canonical(a, ec);
-  if (ec) return false;
-  const auto pb = std::filesystem::weakly_canonical(b, ec);
-  return !ec && pa == pb;
-}
 // Refuses an output that is one of SESSION's inputs: session.json, rig.json (unless the
 // command writes the session's calibration), detections.csv, anything under frames/,
 // truth/ or store/, or the folder itself.
@@ -68,9 +63,7 @@ inline void RequireRate(double fps, const std::string& flag) {
 inline void RequireNotAnInput(const std::string& out, const std::vector<std::string>& inputs) {
   if (out.empty()) return;
   std::vector<std::string> outs = {out};
-  auto ext = std::filesystem::path(out).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (ext == ".amc") outs.push_back(std::filesystem::path(out).replace_extension(".asf").string());
+  if (LowerExtension(out) == ".amc") outs.push_back(std::filesystem::path(out).replace_extension(".asf").string());
   for (const std::string& o : outs)
     for (const std::string& in : inputs)
       if (!in.empty() && SamePath(o, in)) throw UsageError(o + ": the output would replace the input " + in);

@@ -173,8 +173,7 @@ void EvaluateTrueCorrespondences(const synth::SynthTruth& t, const Detections& d
 void EvaluateMotion(const synth::SynthTruth& t, const Skeleton& skel, const Motion& m, Report* rep) {
   const Skeleton& ts = t.skeleton;
   // Frame by frame only when the frames are the same instants of the same body.
-  // (0.1%: a frame time printed with few digits, 0.008333 for 1/120 s, still matches).
-  if (std::abs(m.frame_time - t.motion.frame_time) > 1e-3 * t.motion.frame_time)
+  if (!SameFrameTime(m.frame_time, t.motion.frame_time))
     throw Error("the motion runs at " + std::to_string(1 / m.frame_time) + " Hz, the truth at " +
                 std::to_string(1 / t.motion.frame_time) + " Hz (resample it first: mocap edit resample)");
   if (m.num_frames != t.motion.num_frames)
