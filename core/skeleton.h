@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "core/rate.h"
 #include "core/rotation.h"
 
 namespace mocap {
@@ -71,10 +72,6 @@ struct Motion {
     values.assign(size_t(frames) * channels, 0.0);
   }
 };
-
-// Whether two frame times are one rate: within 0.1%, so that a time printed with few
-// digits (CMU's .0083333 for 1/120 s) still matches.
-inline bool SameFrameTime(double a, double b) { return std::abs(a - b) <= 1e-3 * std::abs(b); }
 
 // ---- template implementation ----
 template <typename T>

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/rate.h"
 
 namespace mocap {
 
@@ -11,15 +12,14 @@ namespace {
 int OutFrames(int n, double fps_in, double fps_out) {
   if (!(fps_out > 0) || !std::isfinite(fps_out) || fps_out > 1e6) throw Error("resample: bad target rate");
   if (!(fps_in > 0)) throw Error("resample: the input has no frame rate");
-  if (n <= 0) return 0;
   // A rate read from a rounded frame time (0.0083333) must not lose the last frame.
-  const double frames = std::floor((n - 1) * fps_out / fps_in * (1 + 1e-7)) + 1;
+  const double frames = ResampledFrameCount(n, fps_in, fps_out);
   if (frames > 1e8) throw Error("resample: too many output frames");
   return static_cast<int>(frames);
 }
 // Source frame and weight of output frame i.
 void Where(int i, double fps_in, double fps_out, int n, int* f0, double* a) {
-  const double u = i * fps_in / fps_out;
+  const double u = i * NominalRate(fps_in) / NominalRate(fps_out);
   *f0 = std::min(static_cast<int>(std::floor(u + 1e-9)), n - 1);
   *a = std::clamp(u - *f0, 0.0, 1.0);
   if (*f0 == n - 1) *a = 0.0;

@@ -60,9 +60,8 @@ void MotionSampler::Sample(double u, const double* near, double* out) const {
 int ResampledFrames(int n, double fps_in, double fps_out) {
   if (!(fps_out > 0) || !std::isfinite(fps_out) || fps_out > 1e6) throw Error("resample: bad target frame rate");
   if (!(fps_in > 0) || !std::isfinite(fps_in)) throw Error("resample: the input has no frame rate");
-  if (n <= 0) return 0;
   // A rate read from a rounded frame time (0.0083333) must not lose the last frame.
-  const double frames = std::floor((n - 1) * fps_out / fps_in * (1 + 1e-7)) + 1;
+  const double frames = ResampledFrameCount(n, fps_in, fps_out);
   if (frames > 1e8) throw Error("resample: too many output frames");
   return static_cast<int>(frames);
 }
@@ -79,7 +78,7 @@ Motion ResampleMotionTo(const Skeleton& skel, const Motion& motion, double fps,
   if (n == 0) return out;
   const MotionSampler sampler(skel, motion, opt.interpolation == "cubic");
   for (int i = 0; i < n; ++i) {
-    double u = i * fps_in / fps;
+    double u = i * NominalRate(fps_in) / NominalRate(fps);
     if (std::abs(u - std::round(u)) < 1e-9) u = std::round(u);  // land on input frames exactly
     sampler.Sample(u, i > 0 ? out.frame(i - 1) : nullptr, out.frame(i));
   }

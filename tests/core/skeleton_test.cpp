@@ -140,3 +140,27 @@ TEST(BodyModel, StandingOnTheFloor) {
 
 }  // namespace
 }  // namespace mocap
+
+namespace mocap {
+
+TEST(FrameRate, RoundedFrameTimesStandForTheirRoundRate) {
+  // Frame times as files print them, and the rates they stand for.
+  EXPECT_EQ(NominalRate(1 / 0.0083333), 120.0);         // CMU BVH
+  EXPECT_EQ(NominalRate(1 / 0.0333333), 30.0);
+  EXPECT_EQ(NominalRate(1 / 0.0416667), 24.0);
+  EXPECT_EQ(NominalRate(120.0), 120.0);
+  EXPECT_NEAR(NominalRate(1 / 0.0333667), 30 / 1.001, 1e-12);  // NTSC 29.97 Hz
+  EXPECT_NEAR(NominalRate(1 / 0.0083417), 120 / 1.001, 1e-12);
+  // Rates that are not a rounding stay what they are.
+  EXPECT_NEAR(NominalRate(29.97), 30 / 1.001, 1e-12);  // "29.97" is NTSC's 30/1.001
+  EXPECT_EQ(NominalRate(119.5), 119.5);
+  EXPECT_EQ(NominalRate(100.01), 100.01);
+  EXPECT_EQ(NominalRate(0.5), 0.5);
+  // 2752 frames of .0083333 cover 2752 frames at 120 Hz, and 1376 at 60 Hz.
+  EXPECT_EQ(ResampledFrameCount(2752, 1 / 0.0083333, 120.0), 2752);
+  EXPECT_EQ(ResampledFrameCount(2752, 1 / 0.0083333, 60.0), 1376);
+  EXPECT_EQ(ResampledFrameCount(480, 120.0, 100.0), 400);
+  EXPECT_EQ(ResampledFrameCount(0, 120.0, 100.0), 0);
+}
+
+}  // namespace mocap

@@ -398,5 +398,21 @@ TEST(EditBlend, SimilarityIsZeroForAClipWithItselfAndTimeAlignmentRuns) {
   EXPECT_EQ(out.num_frames, 2 * a.num_frames - o.window);
 }
 
+TEST(EditResample, ARoundedFrameTimeKeepsEveryFrame) {
+  // CMU's BVH files print 1/120 s as .0083333: resampling such a take to 120 Hz must give
+  // back every frame, the last one included, each exactly.
+  const Skeleton s = BuiltinSkeleton();
+  Motion m = Walk(2.0);
+  m.frame_time = 0.0083333;
+  for (const std::string interp : {"linear", "cubic"}) {
+    ResampleOptions o;
+    o.interpolation = interp;
+    const Motion same = ResampleMotionTo(s, m, 120.0, o);
+    ASSERT_EQ(same.num_frames, m.num_frames) << interp;
+    EXPECT_LT(MaxRotationDiff(s, m, same), kExact) << interp;
+    EXPECT_EQ(ResampleMotionTo(s, m, 60.0, o).num_frames, (m.num_frames - 1) / 2 + 1) << interp;
+  }
+}
+
 }  // namespace
 }  // namespace mocap::edit
