@@ -7,6 +7,7 @@
 #include <sys/uio.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
@@ -27,6 +28,11 @@ constexpr uint16_t kVersion = 1;
 constexpr size_t kHeaderSize = 96;
 constexpr size_t kIndexEntrySize = 32;
 constexpr int kCodecRaw = 0;
+// A span that recovery found damaged in the middle of the file: the header is rewritten
+// so that readers step over the span (its length in the payload-bytes field) and the
+// chunks after it stay readable.
+constexpr int kCodecSkip = 255;
+constexpr uint64_t kMaxSkipBytes = uint64_t(1) << 46;
 
 template <typename T>
 void Put(uint8_t* p, size_t at, T v) {
@@ -69,13 +75,33 @@ void EncodeHeader(uint8_t* h, uint64_t seq, const FrameMeta& m, const Image& img
   Put<uint32_t>(h, 92, Crc32c(h, 92));
 }
 
-// Parses a header; "" if valid, else why not.
-std::string DecodeHeader(const uint8_t* h, StoreEntry* e, uint32_t* payload_crc) {
+// The header of a skipped span of `span` bytes (header included).
+void EncodeSkip(uint8_t* h, int64_t span) {
+  std::memset(h, 0, kHeaderSize);
+  Put<uint32_t>(h, 0, kChunkMagic);
+  Put<uint16_t>(h, 4, kVersion);
+  Put<uint16_t>(h, 6, kHeaderSize);
+  Put<uint64_t>(h, 16, uint64_t(span) - kHeaderSize);
+  Put<uint8_t>(h, 41, kCodecSkip);
+  Put<uint32_t>(h, 92, Crc32c(h, 92));
+}
+
+// Parses a header; "" if valid, else why not. A skipped span is valid only where `skip`
+// is given (it is then set; otherwise false).
+std::string DecodeHeader(const uint8_t* h, StoreEntry* e, uint32_t* payload_crc,
+                         bool* skip = nullptr) {
+  if (skip) *skip = false;
   if (Get<uint32_t>(h, 0) != kChunkMagic) return "no chunk header (bad magic)";
   if (Get<uint32_t>(h, 92) != Crc32c(h, 92)) return "chunk header checksum mismatch";
   if (Get<uint16_t>(h, 4) != kVersion) return "unsupported chunk version";
   if (Get<uint16_t>(h, 6) != kHeaderSize) return "unexpected chunk header size";
   e->payload_size = static_cast<int64_t>(Get<uint64_t>(h, 16));
+  if (Get<uint8_t>(h, 41) == kCodecSkip) {
+    if (!skip) return "a skipped (damaged) span, not a frame";
+    if (uint64_t(e->payload_size) > kMaxSkipBytes) return "implausible skipped span";
+    *skip = true;
+    return "";
+  }
   e->meta.camera = static_cast<int>(Get<uint32_t>(h, 24));
   e->meta.frame = static_cast<int>(Get<uint32_t>(h, 28));
   e->width = static_cast<int>(Get<uint32_t>(h, 32));
@@ -344,6 +370,7 @@ void FrameStoreReader::Refresh() {
           const uint8_t* p = buf.data() + i * kIndexEntrySize;
           const int64_t off = int64_t(Get<uint64_t>(p, 0));
           const int64_t rec = int64_t(Get<uint64_t>(p, 16));
+          if (off > valid_end_) StepOverSkips(off);  // recovery's skipped spans are not indexed
           if (Get<uint32_t>(p, 28) != Crc32c(p, 28) || off != valid_end_ ||
               rec < int64_t(kHeaderSize) || off + rec > size) {
             index_ok_ = false;  // from here on the data is scanned instead
@@ -368,14 +395,31 @@ void FrameStoreReader::Refresh() {
   }
   // 2. Chunks written after the last indexed one: follow the headers.
   while (valid_end_ + int64_t(kHeaderSize) <= size) {
+    StepOverSkips(size);
     uint8_t h[kHeaderSize];
     StoreEntry e;
     uint32_t crc;
+    if (valid_end_ + int64_t(kHeaderSize) > size) break;
     if (!PreadAll(data_fd_, h, kHeaderSize, valid_end_)) break;
     if (!DecodeHeader(h, &e, &crc).empty()) break;
     if (valid_end_ + int64_t(kHeaderSize) + e.payload_size > size) break;  // still being written
     e.offset = valid_end_;
     Add(e);
+  }
+}
+
+void FrameStoreReader::StepOverSkips(int64_t limit) {
+  while (valid_end_ + int64_t(kHeaderSize) <= limit) {
+    uint8_t h[kHeaderSize];
+    StoreEntry e;
+    uint32_t crc;
+    bool skip = false;
+    if (!PreadAll(data_fd_, h, kHeaderSize, valid_end_)) return;
+    if (!DecodeHeader(h, &e, &crc, &skip).empty() || !skip) return;
+    const int64_t span = int64_t(kHeaderSize) + e.payload_size;
+    if (valid_end_ + span > limit) return;
+    valid_end_ += span;
+    skipped_bytes_ += span;
   }
 }
 
@@ -408,6 +452,36 @@ Image FrameStoreReader::Read(const StoreEntry& e) const {
 
 // ---------------------------------------------------------------- recovery
 
+namespace {
+
+// The offset of the first whole chunk header (or skipped span) at or after `from` whose
+// chunk fits in the file, or -1 when there is none.
+int64_t NextChunk(int fd, int64_t from, int64_t size, size_t ncam) {
+  constexpr size_t kBlock = size_t(1) << 20;
+  const uint8_t magic[4] = {'M', 'F', 'S', '1'};
+  std::vector<uint8_t> buf(kBlock + 3);
+  for (int64_t at = from; at + int64_t(kHeaderSize) <= size; at += int64_t(kBlock)) {
+    const size_t n = size_t(std::min<int64_t>(int64_t(buf.size()), size - at));
+    if (!PreadAll(fd, buf.data(), n, at)) return -1;
+    for (size_t k = 0; k + 4 <= n && k < kBlock; ++k) {
+      if (std::memcmp(buf.data() + k, magic, 4) != 0) continue;
+      const int64_t q = at + int64_t(k);
+      uint8_t h[kHeaderSize];
+      StoreEntry e;
+      uint32_t crc;
+      bool skip = false;
+      if (q + int64_t(kHeaderSize) > size || !PreadAll(fd, h, kHeaderSize, q)) return -1;
+      if (!DecodeHeader(h, &e, &crc, &skip).empty()) continue;
+      if (!skip && size_t(e.meta.camera) >= ncam) continue;
+      if (q + int64_t(kHeaderSize) + e.payload_size > size) continue;
+      return q;
+    }
+  }
+  return -1;
+}
+
+}  // namespace
+
 RecoverSummary RecoverStore(const std::string& session_dir) {
   const std::string dir = StoreDir(session_dir);
   const std::string dp = (fs::path(dir) / "frames.mfs").string();
@@ -426,36 +500,65 @@ RecoverSummary RecoverStore(const std::string& session_dir) {
     uint8_t h[kHeaderSize];
     StoreEntry e;
     uint32_t crc = 0;
+    bool skip = false;
+    std::string why;   // what is wrong with the chunk at pos ("" if nothing)
+    int64_t span = 0;  // its length, when its header is whole and the chunk fits
     if (pos + int64_t(kHeaderSize) > size || !PreadAll(fd, h, kHeaderSize, pos)) {
       s.stopped_because = AtByte(dp, pos) + "chunk header cut short";
       break;
     }
-    const std::string why = DecodeHeader(h, &e, &crc);
-    if (!why.empty()) {
+    why = DecodeHeader(h, &e, &crc, &skip);
+    if (why.empty()) {
+      span = int64_t(kHeaderSize) + e.payload_size;
+      if (pos + span > size) {  // the torn tail a crash leaves
+        s.stopped_because = AtByte(dp, pos) + (skip ? "skipped span cut short" : "frame data cut short");
+        break;
+      }
+      if (skip) {  // stepped over by an earlier recovery
+        ++s.chunks_skipped;
+        s.bytes_skipped += span;
+        pos += span;
+        continue;
+      }
+      if (size_t(e.meta.camera) >= ncam) {
+        why = "camera index beyond store.json";
+      } else {
+        payload.resize(size_t(e.payload_size));
+        if (!PreadAll(fd, payload.data(), payload.size(), pos + int64_t(kHeaderSize)) ||
+            Crc32c(payload.data(), payload.size()) != crc)
+          why = "frame data checksum mismatch (camera " + std::to_string(e.meta.camera) +
+                ", frame " + std::to_string(e.meta.frame) + ")";
+      }
+    }
+    if (why.empty()) {
+      e.offset = pos;
+      const size_t at = index.size();
+      index.resize(at + kIndexEntrySize);
+      EncodeIndex(index.data() + at, e);
+      pos += span;
+      ++s.chunks_kept;
+      s.frame_count = std::max(s.frame_count, e.meta.frame + 1);
+      continue;
+    }
+    // Damage. A whole header gives the chunk's length; otherwise the next whole chunk
+    // is searched for. Without one, this is the tail and is cut; with one, the span is
+    // marked skipped (one 96-byte write) and the chunks after it are kept.
+    const int64_t next = span > 0 ? pos + span : NextChunk(fd, pos + int64_t(kHeaderSize), size, ncam);
+    if (next < 0) {
       s.stopped_because = AtByte(dp, pos) + why;
       break;
     }
-    if (size_t(e.meta.camera) >= ncam) {
-      s.stopped_because = AtByte(dp, pos) + "camera index beyond store.json";
-      break;
+    uint8_t skip_header[kHeaderSize];
+    EncodeSkip(skip_header, next - pos);
+    if (::pwrite(fd, skip_header, kHeaderSize, pos) != ssize_t(kHeaderSize)) {
+      const std::string msg = Errno(AtByte(dp, pos) + "cannot mark the damaged span");
+      ::close(fd);
+      throw Error(msg);
     }
-    if (pos + int64_t(kHeaderSize) + e.payload_size > size) {
-      s.stopped_because = AtByte(dp, pos) + "frame data cut short";
-      break;
-    }
-    payload.resize(size_t(e.payload_size));
-    if (!PreadAll(fd, payload.data(), payload.size(), pos + int64_t(kHeaderSize)) ||
-        Crc32c(payload.data(), payload.size()) != crc) {
-      s.stopped_because = AtByte(dp, pos) + "frame data checksum mismatch";
-      break;
-    }
-    e.offset = pos;
-    const size_t at = index.size();
-    index.resize(at + kIndexEntrySize);
-    EncodeIndex(index.data() + at, e);
-    pos += int64_t(kHeaderSize) + e.payload_size;
-    ++s.chunks_kept;
-    s.frame_count = std::max(s.frame_count, e.meta.frame + 1);
+    s.skipped.push_back(AtByte(dp, pos) + why + ": " + std::to_string(next - pos) + " bytes skipped");
+    ++s.chunks_skipped;
+    s.bytes_skipped += next - pos;
+    pos = next;
   }
   s.bytes_kept = pos;
   s.bytes_dropped = size - pos;

@@ -2,8 +2,8 @@
 // session keeps beside (or instead of) frames/<camera>/<index>.png. It is what the
 // recorder writes, because one sequential file is as fast as the disk and survives a
 // crash: every chunk (one frame) carries a header checksum and a payload checksum, so a
-// reader stops at the first torn chunk, and `RecoverStore` cuts the torn tail off and
-// rebuilds the index. Readers can open a store while it is being written.
+// reader stops at the first torn chunk, and `RecoverStore` cuts the torn tail off, steps
+// over damage inside the file and rebuilds the index. Readers can open a store while it is being written.
 //
 // Layout inside SESSION/store/ (all integers little-endian; see docs/capture.md):
 //   store.json   {"format": "mocap-framestore/1", "cameras": [...]}
@@ -110,12 +110,16 @@ class FrameStoreReader {
   // Reads and checks (both checksums) one frame; throws Error naming the file and
   // byte offset when it is damaged. Thread-safe.
   Image Read(const StoreEntry& e) const;
-  // Bytes of frames.mfs covered by whole chunks (the rest is a torn tail).
+  // Bytes of frames.mfs covered by whole chunks and skipped spans (the rest is a torn
+  // tail, or damage that recovery has not yet stepped over).
   int64_t valid_bytes() const { return valid_end_; }
+  // Bytes of the spans that recovery marked damaged and readers step over.
+  int64_t skipped_bytes() const { return skipped_bytes_; }
   int64_t file_bytes() const;
 
  private:
   void Add(const StoreEntry& e);
+  void StepOverSkips(int64_t limit);  // advances valid_end_ over skipped spans before `limit`
   std::string dir_, data_path_;
   std::vector<std::string> cameras_;
   int data_fd_ = -1;
@@ -123,20 +127,27 @@ class FrameStoreReader {
   std::vector<std::vector<int>> by_camera_;  // [camera][frame] -> entry, -1 if absent
   int frame_count_ = 0;
   int64_t valid_end_ = 0;
+  int64_t skipped_bytes_ = 0;
   int64_t index_read_ = 0;  // bytes of index.mfi consumed
   bool index_ok_ = true;    // stop trusting the index after its first bad entry
 };
 
 struct RecoverSummary {
   int64_t chunks_kept = 0;
-  int64_t bytes_kept = 0;
-  int64_t bytes_dropped = 0;  // the torn or damaged tail cut off
-  int frame_count = 0;        // highest frame index kept + 1
+  int64_t bytes_kept = 0;       // of frames.mfs after recovery (skipped spans included)
+  int64_t bytes_dropped = 0;    // the torn tail cut off
+  int64_t chunks_skipped = 0;   // damaged spans inside the file, stepped over
+  int64_t bytes_skipped = 0;
+  std::vector<std::string> skipped;  // each newly skipped span: where, why, how long
+  int frame_count = 0;          // highest frame index kept + 1
   std::string stopped_because;  // why the scan ended before the end of the file ("" if it did not)
 };
 
-// Checks every chunk of SESSION/store/ (both checksums), truncates frames.mfs after the
-// last good one and rewrites index.mfi from the chunks. Throws Error if there is no store.
+// Checks every chunk of SESSION/store/ (both checksums) and keeps every whole one:
+// a damaged chunk inside the file is marked as a skipped span (its header rewritten, so
+// that readers step over it; a damaged header's span reaches the next whole chunk),
+// and what follows the last whole chunk, the torn tail a crash leaves, is cut off.
+// index.mfi is rewritten from the chunks. Throws Error if there is no store.
 RecoverSummary RecoverStore(const std::string& session_dir);
 
 }  // namespace mocap::capture

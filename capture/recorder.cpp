@@ -611,6 +611,9 @@ RecoverReport RecoverSession(const std::string& dir) {
                     {"chunks_kept", rep.store.chunks_kept},
                     {"bytes_kept", rep.store.bytes_kept},
                     {"bytes_dropped", rep.store.bytes_dropped},
+                    {"chunks_skipped", rep.store.chunks_skipped},
+                    {"bytes_skipped", rep.store.bytes_skipped},
+                    {"skipped", rep.store.skipped},
                     {"stopped_because", rep.store.stopped_because}};
   if (c.contains("cameras") && c["cameras"].is_array()) {
     for (auto& cj : c["cameras"]) {

@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "core/error.h"
+#include "core/warn.h"
 #include "formats/image_io.h"
 
 namespace mocap::capture {
@@ -23,6 +24,16 @@ SessionFrames::SessionFrames(const std::string& dir) : dir_(dir) {
       store_camera_.push_back(k);
     }
     frame_count_ = std::max(frame_count_, store_->frame_count());
+    // Damage the reader stops at is reported, unless the recording may still be going.
+    const auto cap = info_.extra.find("capture");
+    const bool recording = cap != info_.extra.end() && cap->is_object() &&
+                           cap->value("state", "") == "recording";
+    const int64_t unread = store_->file_bytes() - store_->valid_bytes();
+    if (unread > 0 && !recording)
+      Warn((fs::path(dir) / "store" / "frames.mfs").string() + ": the " + std::to_string(unread) +
+           " bytes from byte " + std::to_string(store_->valid_bytes()) +
+           " are damaged or cut short and are not read; `mocap session recover " + dir +
+           "` keeps every whole frame after the damage");
   } else if (SessionHasFrames(dir, info_)) {
     layout_ = FrameLayout::kFiles;
   }

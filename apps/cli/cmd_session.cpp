@@ -23,6 +23,10 @@ Runner SetupRecover(CLI::App* app) {
                 dir->c_str(), (long long)r.store.chunks_kept, r.store.bytes_kept / 1e6,
                 (long long)r.store.bytes_dropped, r.frame_count,
                 r.previous_state.empty() ? "?" : r.previous_state.c_str());
+    for (const std::string& why : r.store.skipped) std::printf("  damaged, stepped over: %s\n", why.c_str());
+    if (r.store.chunks_skipped > 0)
+      std::printf("  %lld damaged span(s) in the store, %lld bytes, are stepped over\n",
+                  (long long)r.store.chunks_skipped, (long long)r.store.bytes_skipped);
     if (!r.store.stopped_because.empty()) std::printf("  scan stopped: %s\n", r.store.stopped_because.c_str());
     const SessionInfo info = ReadSessionInfo(*dir);
     for (size_t i = 0; i < info.cameras.size(); ++i)

@@ -12,7 +12,9 @@
 #include <random>
 
 #include "capture/crc32c.h"
+#include "capture/recorder.h"
 #include "capture/session_frames.h"
+#include "core/warn.h"
 #include "formats/image_io.h"
 #include "formats/session.h"
 #include "test_util.h"
@@ -176,8 +178,68 @@ TEST(FrameStore, DamagedPayloadIsReportedWithItsOffset) {
     EXPECT_NE(std::string(e.what()).find("byte " + std::to_string(chunk + 96)), std::string::npos)
         << e.what();
   }
+  // Recovery steps over the damaged frame and keeps the frames on both sides of it.
   const RecoverSummary s = RecoverStore(d.str());
-  EXPECT_EQ(s.chunks_kept, 1);  // recovery keeps what precedes the damage
+  EXPECT_EQ(s.chunks_kept, 2);
+  EXPECT_EQ(s.chunks_skipped, 1);
+  EXPECT_EQ(s.bytes_skipped, chunk);
+  EXPECT_EQ(s.bytes_dropped, 0);
+  ASSERT_EQ(s.skipped.size(), 1u);
+  EXPECT_NE(s.skipped[0].find("byte " + std::to_string(chunk)), std::string::npos) << s.skipped[0];
+  EXPECT_NE(s.skipped[0].find("frame 1"), std::string::npos) << s.skipped[0];
+  FrameStoreReader after(d.str());
+  EXPECT_EQ(after.entries().size(), 2u);
+  EXPECT_EQ(after.skipped_bytes(), chunk);
+  EXPECT_EQ(after.valid_bytes(), 3 * chunk);
+  EXPECT_EQ(after.Find(0, 1), nullptr);
+  EXPECT_EQ(after.Read(*after.Find(0, 2)).data, Pattern(40, 30, 8, 0, 2).data);
+  // A second recovery finds nothing new.
+  const RecoverSummary again = RecoverStore(d.str());
+  EXPECT_EQ(again.chunks_kept, 2);
+  EXPECT_EQ(again.chunks_skipped, 1);
+  EXPECT_TRUE(again.skipped.empty());
+}
+
+// A damaged chunk header hides the chunk's length: recovery finds the next whole chunk
+// and keeps everything from there, also through the index and while following headers.
+TEST(FrameStore, DamagedHeaderInsideTheFileIsSteppedOver) {
+  TempDir d("store-damaged-header");
+  const int n = 6;
+  {
+    FrameStoreWriter w(d.str(), {"a", "b"});
+    for (int f = 0; f < n / 2; ++f)
+      for (int c = 0; c < 2; ++c) w.Append(Meta(c, f), Pattern(40, 30, 16, c, f));
+  }
+  const fs::path data = fs::path(d.str()) / "store" / "frames.mfs";
+  const int64_t chunk = int64_t(fs::file_size(data) / n);
+  {
+    std::fstream io(data, std::ios::binary | std::ios::in | std::ios::out);
+    io.seekp(2 * chunk + 30);  // inside chunk 2's header (camera a, frame 1)
+    io.put('\x77');
+  }
+  {
+    FrameStoreReader before(d.str());
+    EXPECT_LT(before.valid_bytes(), before.file_bytes());  // a reader stops at the damage
+  }
+  const RecoverSummary s = RecoverStore(d.str());
+  EXPECT_EQ(s.chunks_kept, n - 1);
+  EXPECT_EQ(s.chunks_skipped, 1);
+  EXPECT_EQ(s.bytes_skipped, chunk);
+  ASSERT_EQ(s.skipped.size(), 1u);
+  EXPECT_NE(s.skipped[0].find("header checksum"), std::string::npos) << s.skipped[0];
+  for (const bool with_index : {true, false}) {
+    if (!with_index) fs::remove(fs::path(d.str()) / "store" / "index.mfi");
+    FrameStoreReader r(d.str());
+    EXPECT_EQ(r.entries().size(), size_t(n - 1)) << with_index;
+    EXPECT_EQ(r.valid_bytes(), r.file_bytes()) << with_index;
+    EXPECT_EQ(r.Find(0, 1), nullptr);
+    for (int f = 0; f < n / 2; ++f)
+      for (int c = 0; c < 2; ++c) {
+        if (c == 0 && f == 1) continue;
+        ASSERT_NE(r.Find(c, f), nullptr) << c << " " << f;
+        EXPECT_EQ(r.Read(*r.Find(c, f)).data, Pattern(40, 30, 16, c, f).data);
+      }
+  }
 }
 
 // A writer process killed with SIGKILL at an arbitrary moment: recovery keeps exactly the
@@ -305,6 +367,47 @@ TEST(SessionFrames, ReadsPngSessionsAndStoreSessionsAlike) {
     }
   EXPECT_TRUE(b.Read("cam1", 1).empty());
   EXPECT_THROW(b.Read("nope", 0), Error);
+}
+
+TEST(SessionFrames, WarnsOfDamageTheStoreStopsAt) {
+  TempDir d("sf-damaged");
+  const std::string dir = d.str();
+  SessionInfo info;
+  info.fps = 60;
+  info.frame_count = 4;
+  info.cameras = {"cam0"};
+  WriteSessionInfo(dir, info);
+  {
+    FrameStoreWriter w(dir, info.cameras);
+    for (int f = 0; f < 4; ++f) w.Append(Meta(0, f), Pattern(24, 16, 8, 0, f));
+  }
+  const fs::path data = fs::path(dir) / "store" / "frames.mfs";
+  const int64_t chunk = int64_t(fs::file_size(data) / 4);
+  {
+    std::fstream io(data, std::ios::binary | std::ios::in | std::ios::out);
+    io.seekp(chunk + 8);  // frame 1's header (its sequence number, 1)
+    io.put('\x77');
+  }
+  fs::remove(fs::path(dir) / "store" / "index.mfi");
+  std::vector<std::string> warnings;
+  const WarningSink old = SetWarningSink([&](const std::string& m) { warnings.push_back(m); });
+  {
+    SessionFrames before(dir);
+    EXPECT_FALSE(before.Has(0, 2));
+  }
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find("from byte " + std::to_string(chunk)), std::string::npos) << warnings[0];
+  EXPECT_NE(warnings[0].find("session recover"), std::string::npos) << warnings[0];
+  RecoverSession(dir);
+  warnings.clear();
+  {
+    SessionFrames after(dir);
+    EXPECT_TRUE(after.Has(0, 2));
+    EXPECT_TRUE(after.Has(0, 3));
+    EXPECT_FALSE(after.Has(0, 1));
+  }
+  EXPECT_TRUE(warnings.empty());
+  SetWarningSink(old);
 }
 
 }  // namespace
