@@ -16,6 +16,7 @@
 
 #include "capture/crc32c.h"
 #include "core/fileio.h"
+#include "formats/json_text.h"
 
 namespace mocap::capture {
 
@@ -149,12 +150,7 @@ std::string StoreDir(const std::string& session) { return (fs::path(session) / "
 
 std::vector<std::string> ReadCameras(const std::string& dir) {
   const std::string path = (fs::path(dir) / "store.json").string();
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(ReadFile(path));
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON");
-  }
+  const nlohmann::json j = ParseJsonText(ReadFile(path), path);
   if (!j.is_object() || j.value("format", "") != "mocap-framestore/1")
     throw Error(path + ": 'format' must be \"mocap-framestore/1\"");
   if (!j.contains("cameras") || !j["cameras"].is_array())

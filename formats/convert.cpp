@@ -193,7 +193,8 @@ std::string ConvertFile(const std::string& in, const std::string& out, const Con
     wo.first_frame = std::max(1, c3d.first_frame);
     WriteC3d(out, m, wo);
   } else if (ko == FileKind::kTrc) {
-    if (units != "mm" && units != "m" && units != "cm") throw UsageError("TRC units are mm, cm or m");
+    if (units != "mm" && units != "m" && units != "cm" && units != "in")
+      throw UsageError("TRC units are mm, cm, m or in");
     TrcWriteOptions wo;
     wo.units = units;
     if (opt.precision > 0) wo.precision = opt.precision;

@@ -152,6 +152,7 @@ std::string MarkersCsvToString(const MarkerTrajectories& m, const MarkersCsvWrit
   if (opt.units != "mm" && opt.units != "m") throw Error("CSV writer: units must be mm or m");
   if (!(m.fps > 0)) throw Error("CSV writer: frame rate must be positive");
   const double s = opt.units == "mm" ? 1000.0 : 1.0;
+  const int digits = opt.precision >= 0 ? opt.precision : (opt.units == "mm" ? 5 : 8);  // 10 nm either way
   std::string o = "frame,time_s";
   for (const std::string& l : m.labels)
     for (const char* a : {"_x_", "_y_", "_z_"}) o += "," + Quote(l + a + opt.units);
@@ -166,8 +167,8 @@ std::string MarkersCsvToString(const MarkerTrajectories& m, const MarkersCsvWrit
         continue;
       }
       const Eigen::Vector3d& p = m.at(f, k);
-      std::snprintf(buf, sizeof(buf), ",%.*f,%.*f,%.*f", opt.precision, p.x() * s, opt.precision, p.y() * s,
-                    opt.precision, p.z() * s);
+      std::snprintf(buf, sizeof(buf), ",%.*f,%.*f,%.*f", digits, p.x() * s, digits, p.y() * s, digits,
+                    p.z() * s);
       o += buf;
     }
     o += "\n";

@@ -14,7 +14,7 @@ namespace mocap {
 
 struct MarkersCsvWriteOptions {
   std::string units = "mm";  // "mm" or "m"
-  int precision = 5;         // digits after the decimal point
+  int precision = -1;        // digits after the decimal point (-1: 10 nm, 5 digits of mm, 8 of m)
 };
 
 MarkerTrajectories ReadMarkersCsv(const std::string& path);

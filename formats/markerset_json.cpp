@@ -4,6 +4,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "formats/json_text.h"
 #include "formats/text.h"
 #include "core/error.h"
 #include "core/fileio.h"
@@ -13,14 +14,7 @@ namespace mocap {
 using nlohmann::json;
 
 MarkerSet ParseMarkerSetJson(const std::string& text, const std::string& path) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + ShortJsonMessage(e.what()));
-  } catch (const json::exception& e) {  // a number out of range
-    throw Error(path + ": invalid JSON: " + ShortJsonMessage(e.what()));
-  }
+  const json j = ParseJsonText(text, path);
   if (!j.is_object() || j.value("format", "") != "mocap-markerset/1")
     throw Error(path + ": not a marker set (format \"mocap-markerset/1\" expected)");
   MarkerSet ms;

@@ -50,7 +50,7 @@ nlohmann::json Report::Json() const {
   for (const Figure& f : figures_) {
     nlohmann::json o = {{"stage", f.stage}, {"name", f.name}, {"unit", f.unit}};
     o["value"] = std::isfinite(f.value) ? nlohmann::json(f.value) : nlohmann::json(nullptr);
-    if (!f.goal.empty()) o["goal"] = f.goal;
+    o["goal"] = f.goal.empty() ? nlohmann::json(nullptr) : nlohmann::json(f.goal);
     figs.push_back(o);
   }
   j["figures"] = figs;

@@ -3,6 +3,7 @@
 
 #include <cmath>
 
+#include "formats/json_text.h"
 #include "formats/text.h"
 #include "core/error.h"
 #include "core/fileio.h"
@@ -38,14 +39,7 @@ void Vec(const json& o, const char* key, size_t min_n, size_t max_n, double* out
 }  // namespace
 
 RigFile ParseRigJson(const std::string& text, const std::string& path) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + ShortJsonMessage(e.what()));
-  } catch (const json::exception& e) {  // a number out of range
-    throw Error(path + ": invalid JSON: " + ShortJsonMessage(e.what()));
-  }
+  const json j = ParseJsonText(text, path);
   if (!j.is_object()) throw Error(path + ": not a JSON object");
   if (j.contains("format") && j["format"] != "mocap-rig/1")
     throw Error(path + ": unsupported format '" + j["format"].dump() + "' (expected mocap-rig/1)");
@@ -84,6 +78,8 @@ RigFile ParseRigJson(const std::string& text, const std::string& path) {
       K.cx = Num(c, "cx", where);
       K.cy = Num(c, "cy", where);
       if (K.fx <= 0 || K.fy <= 0) throw Error(where + "fx and fy must be positive");
+      if (K.fx > 1e7 || K.fy > 1e7 || std::abs(K.cx) > 1e7 || std::abs(K.cy) > 1e7)
+        throw Error(where + "fx, fy, cx and cy must be under 1e7 pixels");
       K.dist.fill(0.0);
       if (c.contains("dist")) {
         size_t n = 0;
@@ -93,6 +89,11 @@ RigFile ParseRigJson(const std::string& text, const std::string& path) {
       if (cam.has_pose) {
         Vec(c, "rvec", 3, 3, cam.pose.rvec.data(), nullptr, where);
         Vec(c, "tvec", 3, 3, cam.pose.tvec.data(), nullptr, where);
+        // Finite but beyond any rig: a turn of 1e300 radians has no rotation to it.
+        if (!(cam.pose.rvec.norm() <= 1e3))
+          throw Error(where + "'rvec' is no rotation (a Rodrigues vector longer than 1000 radians)");
+        if (!(cam.pose.tvec.cwiseAbs().maxCoeff() <= 1e6))
+          throw Error(where + "'tvec' puts the camera more than 1000 km away");
       }
       if (rf.rig.Find(cam.name) >= 0) throw Error(where + "duplicate camera name '" + cam.name + "'");
       rf.rig.cameras.push_back(cam);
@@ -113,6 +114,11 @@ std::string RigToJson(const Rig& rig, const json& extra) {
   json cams = json::array();
   for (const Camera& c : rig.cameras) {
     const Intrinsics& K = c.intrinsics;
+    // A calibration that went wrong must fail here rather than write null into rig.json.
+    bool finite = std::isfinite(K.fx) && std::isfinite(K.fy) && std::isfinite(K.cx) && std::isfinite(K.cy);
+    for (int k = 0; k < K.NumDist(); ++k) finite = finite && std::isfinite(K.dist[size_t(k)]);
+    if (c.has_pose) finite = finite && c.pose.rvec.allFinite() && c.pose.tvec.allFinite();
+    if (!finite) throw Error("camera '" + c.name + "': its calibration holds a value that is not a finite number");
     json o;
     o["name"] = c.name;
     if (!c.serial.empty()) o["serial"] = c.serial;
@@ -136,7 +142,13 @@ std::string RigToJson(const Rig& rig, const json& extra) {
 }
 
 void WriteRigJson(const std::string& path, const Rig& rig, const json& extra) {
-  WriteFileAtomic(path, RigToJson(rig, extra));
+  std::string text;
+  try {
+    text = RigToJson(rig, extra);
+  } catch (const Error& e) {
+    throw Error(path + ": not written: " + e.what());
+  }
+  WriteFileAtomic(path, text);
 }
 
 }  // namespace mocap

@@ -7,9 +7,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
+#include <tuple>
 
 #include "core/error.h"
 #include "core/fileio.h"
+#include "core/warn.h"
+#include "formats/json_text.h"
 #include "formats/text.h"
 
 namespace mocap {
@@ -20,21 +23,14 @@ using nlohmann::json;
 SessionInfo ReadSessionInfo(const std::string& dir) {
   const std::string path = (fs::path(dir) / "session.json").string();
   if (!fs::is_directory(dir)) throw Error(dir + ": not a session directory");
-  json j;
-  try {
-    j = json::parse(ReadFile(path));
-  } catch (const json::parse_error& e) {
-    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "invalid JSON: " + ShortJsonMessage(e.what()));
-  } catch (const json::exception& e) {  // a number out of range
-    throw Error(path + ": invalid JSON: " + ShortJsonMessage(e.what()));
-  }
+  const json j = ParseJsonText(ReadFile(path), path);
   if (!j.is_object()) throw Error(path + ": not a JSON object");
   if (j.value("format", "") != "mocap-session/1")
     throw Error(path + ": 'format' must be \"mocap-session/1\"");
   SessionInfo s;
-  if (!j.contains("fps") || !j["fps"].is_number() || !(j["fps"].get<double>() > 0) ||
-      !std::isfinite(j["fps"].get<double>()))
-    throw Error(path + ": 'fps' must be a positive number");
+  if (!j.contains("fps") || !j["fps"].is_number() || !(j["fps"].get<double>() >= 1e-3) ||
+      !(j["fps"].get<double>() <= 1e6))
+    throw Error(path + ": 'fps' must be a frame rate from 0.001 to 1e6 frames per second");
   s.fps = j["fps"];
   if (!j.contains("frame_count") || !j["frame_count"].is_number_integer() ||
       j["frame_count"].get<long long>() < 0 || j["frame_count"].get<long long>() > 100000000)
@@ -51,6 +47,7 @@ SessionInfo ReadSessionInfo(const std::string& dir) {
       throw Error(path + ": camera '" + c.get<std::string>() + "' is listed twice");
     s.cameras.push_back(c);
   }
+  if (s.cameras.empty()) throw Error(path + ": 'cameras' is empty (a session names at least one camera)");
   for (auto it = j.begin(); it != j.end(); ++it)
     if (it.key() != "format" && it.key() != "fps" && it.key() != "frame_count" &&
         it.key() != "cameras")
@@ -97,7 +94,9 @@ bool SessionHasFrames(const std::string& dir, const SessionInfo& info) {
 }
 
 Detections ReadDetectionsCsv(const std::string& path, const SessionInfo& info) {
-  const std::string text = ReadFile(path);
+  const std::string file = ReadFile(path);
+  std::string_view text = file;
+  if (StartsWith(text, "\xEF\xBB\xBF")) text.remove_prefix(3);  // UTF-8 byte order mark
   Detections d;
   d.Resize(info.frame_count, static_cast<int>(info.cameras.size()));
   LineReader lines(text);
@@ -134,14 +133,45 @@ Detections ReadDetectionsCsv(const std::string& path, const SessionInfo& info) {
     if (ci < 0) throw Error(AtLine(path, lineno) + "unknown camera '" + cam + "'");
     Centroid c;
     double area = 0, inten = 0;
+    // The optional fields may be left empty (unknown), as a spreadsheet writes them.
+    const auto optional = [](std::string_view v, double* x) { return Trim(v).empty() || ParseDouble(v, x); };
     if (!ParseDouble(f[2], &c.x) || !ParseDouble(f[3], &c.y) ||
-        (f.size() > 4 && !ParseDouble(f[4], &area)) || (f.size() > 5 && !ParseDouble(f[5], &inten)))
+        (f.size() > 4 && !optional(f[4], &area)) || (f.size() > 5 && !optional(f[5], &inten)))
       throw Error(AtLine(path, lineno) + "expected finite numbers");
     c.area = static_cast<float>(area);
     c.intensity = static_cast<float>(inten);
     d.frames[frame][ci].push_back(c);
   }
   if (header) throw Error(path + ": empty file (no header row)");
+  // A row that repeats an earlier one (same frame, camera and position: two blobs never
+  // share a centroid to the digit) is read once, so that a file concatenated twice does
+  // not double every marker.
+  long repeats = 0;
+  std::string first;
+  std::vector<size_t> order;
+  for (int fr = 0; fr < d.num_frames(); ++fr)
+    for (int ci = 0; ci < d.num_cameras; ++ci) {
+      auto& cs = d.frames[size_t(fr)][size_t(ci)];
+      if (cs.size() < 2) continue;
+      order.resize(cs.size());
+      for (size_t i = 0; i < cs.size(); ++i) order[i] = i;
+      const auto key = [&](size_t i) { return std::make_tuple(cs[i].x, cs[i].y, i); };
+      std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return key(a) < key(b); });
+      std::vector<char> repeat(cs.size(), 0);
+      for (size_t k = 1; k < order.size(); ++k)
+        if (cs[order[k]].x == cs[order[k - 1]].x && cs[order[k]].y == cs[order[k - 1]].y) repeat[order[k]] = 1;
+      size_t kept = 0;
+      for (size_t i = 0; i < cs.size(); ++i)
+        if (!repeat[i]) cs[kept++] = cs[i];
+      if (kept == cs.size()) continue;
+      if (repeats == 0) first = "frame " + std::to_string(fr) + ", camera " + info.cameras[size_t(ci)];
+      repeats += long(cs.size() - kept);
+      cs.resize(kept);
+    }
+  if (repeats > 0)
+    Warn(path + ": " + std::to_string(repeats) + (repeats == 1 ? " row repeats" : " rows repeat") +
+         " an earlier row (same frame, camera and position; the first in " + first + ") and " +
+         (repeats == 1 ? "is" : "are") + " read once");
   return d;
 }
 

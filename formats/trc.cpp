@@ -72,9 +72,6 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
   if (static_cast<long>(names.size()) > nmarkers)
     throw Error(AtLine(path, names_line) + "NumMarkers says " + std::to_string(nmarkers) + " but " +
                 std::to_string(names.size()) + " names are given");
-  if (static_cast<long>(names.size()) < nmarkers && info)
-    info->warnings.push_back(std::to_string(nmarkers - long(names.size())) +
-                             " markers have no name in the header");
   next("the X1 Y1 Z1 line");
   if (static_cast<double>(nframes) * nmarkers > static_cast<double>(text.size()) + 16)
     throw Error(AtLine(path, vals_line) + "NumFrames x NumMarkers is more than the file holds");
@@ -109,6 +106,9 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
                                " markers' columns, NumMarkers says " + std::to_string(nmarkers));
     count = data_markers;
   }
+  if (static_cast<long>(names.size()) < count && info)
+    info->warnings.push_back(std::to_string(count - long(names.size())) + " of the " + std::to_string(count) +
+                             " markers have no name in the header (read as *N, N their column)");
   while (static_cast<long>(names.size()) < count) names.push_back("*" + std::to_string(names.size() + 1));
   MarkerTrajectories m;
   m.fps = rate;
@@ -166,6 +166,8 @@ MarkerTrajectories ReadTrc(const std::string& path) {
 std::string TrcToString(const MarkerTrajectories& m, const std::string& file_name,
                         const TrcWriteOptions& opt) {
   const double s = 1.0 / UnitScale(opt.units, "TRC writer", 0);
+  // By default the same 10 nm step in every unit: 5 decimals of mm, 6 of cm, 7 of in, 8 of m.
+  const int digits = opt.precision >= 0 ? opt.precision : int(std::ceil(8 - std::log10(s) - 1e-9));
   if (!(m.fps > 0) || !std::isfinite(m.fps)) throw Error("TRC writer: frame rate must be positive");
   std::string o;
   char buf[256];
@@ -195,8 +197,8 @@ std::string TrcToString(const MarkerTrajectories& m, const std::string& file_nam
         continue;
       }
       const Eigen::Vector3d& p = m.at(f, k);
-      std::snprintf(buf, sizeof(buf), "\t%.*f\t%.*f\t%.*f", opt.precision, p.x() * s, opt.precision,
-                    p.y() * s, opt.precision, p.z() * s);
+      std::snprintf(buf, sizeof(buf), "\t%.*f\t%.*f\t%.*f", digits, p.x() * s, digits, p.y() * s, digits,
+                    p.z() * s);
       o += buf;
     }
     o += "\n";

@@ -10,8 +10,8 @@
 namespace mocap {
 
 struct TrcWriteOptions {
-  std::string units = "mm";  // "mm" or "m"
-  int precision = 5;         // digits after the decimal point
+  std::string units = "mm";  // "mm", "cm", "m" or "in"
+  int precision = -1;        // digits after the decimal point (-1: 10 nm, 5 digits of mm, 8 of m)
   int first_frame = 1;       // Frame# and OrigDataStartFrame of the first row (Time (n-1)/rate)
 };
 

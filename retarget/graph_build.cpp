@@ -9,6 +9,7 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 
+#include "formats/json_text.h"
 #include "formats/text.h"
 #include "core/error.h"
 #include "core/fileio.h"
@@ -328,14 +329,7 @@ void SaveMotionGraph(const std::string& path, const MotionGraph& g) {
 
 MotionGraph LoadMotionGraph(const std::string& path) {
   const std::string text = ReadFile(path);
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(AtByte(path, static_cast<long long>(e.byte)) + "not JSON: " + ShortJsonMessage(e.what()));
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(path + ": not JSON: " + ShortJsonMessage(e.what()));
-  }
+  const nlohmann::json j = ParseJsonText(text, path, "not JSON");
   MotionGraph g;
   try {
     if (j.value("format", "") != "mocap-graph/1") throw Error(path + ": not a motion graph (format mocap-graph/1)");

@@ -79,6 +79,24 @@ Runner SetupDemo(CLI::App* app) {
   };
 }
 
+// Detections (in session.json's camera order) in the order of the truth's rig, matched by
+// name: a session whose camera list was reordered or shortened is still compared camera
+// for camera.
+Detections InTruthCameraOrder(const Detections& det, const SessionInfo& info,
+                              const synth::SynthTruth& truth, const std::string& path) {
+  Detections out;
+  out.Resize(det.num_frames(), truth.rig.size());
+  for (int c = 0; c < det.num_cameras && c < int(info.cameras.size()); ++c) {
+    int k = -1;
+    for (int i = 0; i < truth.rig.size(); ++i)
+      if (truth.rig.cameras[size_t(i)].name == info.cameras[size_t(c)]) k = i;
+    if (k < 0)
+      throw Error(path + ": camera '" + info.cameras[size_t(c)] + "' of session.json is not in the truth's rig");
+    for (int f = 0; f < det.num_frames(); ++f) out.frames[size_t(f)][size_t(k)] = det.frames[size_t(f)][size_t(c)];
+  }
+  return out;
+}
+
 struct EvalArgs {
   std::string session, detections, markers, motion, report;
 };
@@ -92,6 +110,11 @@ Runner SetupEval(CLI::App* app) {
   app->add_option("--report", a->report, "write the figures as JSON");
   return [a] {
     RequireDir(a->session, "session");
+    if (!a->report.empty()) {
+      RequireOutputOutsideSession(a->report, a->session, false);
+      RequireNotAnInput(a->report, {a->detections, a->markers, a->motion});
+      RequireOutput(a->report);
+    }
     const synth::SynthTruth truth = synth::ReadSynthTruth(a->session);
     Report rep;
     EvalOptions eo;
@@ -100,7 +123,8 @@ Runner SetupEval(CLI::App* app) {
     bool any = false;
     if (fs::exists(dpath)) {
       const SessionInfo info = ReadSessionInfo(a->session);
-      EvaluateDetections(truth, ReadDetectionsCsv(dpath, info), eo, &rep);
+      EvaluateDetections(truth, InTruthCameraOrder(ReadDetectionsCsv(dpath, info), info, truth, dpath),
+                         eo, &rep);
       any = true;
     } else if (!a->detections.empty()) {
       throw Error(dpath + ": not found");
@@ -123,7 +147,6 @@ Runner SetupEval(CLI::App* app) {
       any = true;
     }
     if (!any) throw UsageError("eval: nothing to evaluate (give --markers, --motion or detections)");
-    if (!a->report.empty()) RequireOutput(a->report);
     EmitReport(rep, a->report);
     return 0;
   };

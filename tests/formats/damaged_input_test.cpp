@@ -20,6 +20,7 @@
 #include "formats/convert.h"
 #include "formats/markers_csv.h"
 #include "formats/markerset_json.h"
+#include "formats/rig_json.h"
 #include "formats/session.h"
 #include "formats/trc.h"
 #include "test_util.h"
@@ -248,6 +249,66 @@ TEST(SessionJson, CameraNamesMustBeFolderNames) {
   }
   WriteFileAtomic(tmp / "session.json", R"({"format":"mocap-session/1","fps":100,"frame_count":1,"cameras":["cam 0"]})");
   EXPECT_EQ(ReadSessionInfo(tmp.str()).cameras[0], "cam 0");
+}
+
+TEST(SessionJson, RatesOutsideWhatAFileCanHoldAndNoCamerasAreErrors) {
+  testing::TempDir tmp("session-rates");
+  const auto with = [&](const std::string& fps, const std::string& cams) {
+    WriteFileAtomic(tmp / "session.json", R"({"format":"mocap-session/1","fps":)" + fps +
+                                              R"(,"frame_count":1,"cameras":)" + cams + "}");
+    return ErrorOf([&] { ReadSessionInfo(tmp.str()); });
+  };
+  EXPECT_NE(with("1e300", R"(["c"])").find("'fps'"), std::string::npos);
+  EXPECT_NE(with("1e-300", R"(["c"])").find("'fps'"), std::string::npos);
+  EXPECT_NE(with("120", "[]").find("'cameras' is empty"), std::string::npos);
+  EXPECT_EQ(with("0.5", R"(["c"])"), "");
+  EXPECT_EQ(with("10000", R"(["c"])"), "");
+}
+
+TEST(Json, ADuplicateKeyAndAnOverflowingNumberAreErrorsWithTheirPlace) {
+  testing::TempDir tmp("json-place");
+  const std::string cam = R"("name":"c","width":640,"height":480,"model":"pinhole-radtan","fy":500,"cx":319.5,"cy":239.5,"dist":[0,0,0,0,0])";
+  const std::string dup = R"({"format":"mocap-rig/1","cameras":[{)" + cam + R"(,"fx":500,"fx":2000}]})";
+  WriteFileAtomic(tmp / "dup.json", dup);
+  EXPECT_NE(ErrorOf([&] { ReadRigJson(tmp / "dup.json"); }).find("'fx' appears twice"), std::string::npos);
+  const std::string big = R"({"format":"mocap-rig/1","cameras":[{)" + cam + R"(,"fx":1e400}]})";
+  WriteFileAtomic(tmp / "big.json", big);
+  EXPECT_NE(ErrorOf([&] { ReadRigJson(tmp / "big.json"); }).find("byte " + std::to_string(big.find("1e400"))),
+            std::string::npos)
+      << ErrorOf([&] { ReadRigJson(tmp / "big.json"); });
+  // A finite pose beyond any rig (it would turn into NaNs) is refused.
+  WriteFileAtomic(tmp / "far.json", R"({"format":"mocap-rig/1","cameras":[{)" + cam +
+                                        R"(,"fx":500,"rvec":[1e300,0,0],"tvec":[0,0,0]}]})");
+  EXPECT_NE(ErrorOf([&] { ReadRigJson(tmp / "far.json"); }).find("'rvec'"), std::string::npos);
+  // The same key in two objects is fine, and a byte order mark is skipped.
+  WriteFileAtomic(tmp / "ok.json", "\xEF\xBB\xBF" + std::string(R"({"format":"mocap-rig/1","cameras":[{)") + cam +
+                                       R"(,"fx":500},{)" + cam + R"(,"fx":510}]})");
+  EXPECT_THROW(ReadRigJson(tmp / "ok.json"), Error);  // two cameras named "c"
+  std::string two = R"({"format":"mocap-rig/1","cameras":[{)" + cam + R"(,"fx":500},{)" + cam + R"(,"fx":510}]})";
+  two.replace(two.rfind(R"("name":"c")"), 10, R"("name":"d")");
+  WriteFileAtomic(tmp / "two.json", "\xEF\xBB\xBF" + two);
+  EXPECT_EQ(ReadRigJson(tmp / "two.json").rig.cameras[1].intrinsics.fx, 510);
+}
+
+TEST(DetectionsCsv, ARepeatedRowIsReadOnceAndWarnedOfAndABomAndEmptyOptionalFieldsAreRead) {
+  testing::TempDir tmp("detections");
+  SessionInfo info;
+  info.fps = 100;
+  info.frame_count = 3;
+  info.cameras = {"cam0", "cam1"};
+  WriteFileAtomic(tmp / "d.csv",
+                  "\xEF\xBB\xBF" "frame,camera,x,y,area,intensity\n"
+                  "0,cam0,10.5,20.25,12,200\n0,cam0,30,40,,\n1,cam1,5,6\n"
+                  "0,cam0,10.5,20.25,12,200\n1,cam1,5,6,3,4\n0,cam1,10.5,20.25\n");
+  CaptureWarnings w;
+  const Detections d = ReadDetectionsCsv(tmp / "d.csv", info);
+  EXPECT_EQ(d.frames[0][0].size(), 2u);
+  EXPECT_EQ(d.frames[0][1].size(), 1u);  // the same position in another camera is not a repeat
+  EXPECT_EQ(d.frames[1][1].size(), 1u);
+  EXPECT_EQ(d.frames[0][0][1].area, 0.0f);
+  ASSERT_EQ(w.got.size(), 1u);
+  EXPECT_NE(w.got[0].find("2 rows repeat"), std::string::npos) << w.got[0];
+  EXPECT_NE(w.got[0].find("frame 0, camera cam0"), std::string::npos) << w.got[0];
 }
 
 TEST(Convert, TheFirstFrameNumberCrossesFormats) {
