@@ -2,6 +2,7 @@
 // accuracy figures, and the command line behaves as CONTRACT.md says.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +13,7 @@
 #include <unistd.h>
 
 #include "apps/pipeline/demo.h"
+#include "core/fileio.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
 #include "formats/image_io.h"
@@ -223,6 +225,32 @@ TEST(Cli, SynthDetectReconstructSolveEval) {
   ASSERT_EQ(e.status, 0) << e.err;
   EXPECT_NE(e.out.find("3D error RMS"), std::string::npos);
   EXPECT_TRUE(fs::exists(dir / "eval.json"));
+  // A report over an input, or into the session's truth, is a usage error and loses nothing.
+  const auto size = fs::file_size(dir / "m.c3d");
+  EXPECT_EQ(Cli("eval " + s + " --markers " + dir / "m.c3d" + " --report " + dir / "m.c3d").status, 2);
+  EXPECT_EQ(fs::file_size(dir / "m.c3d"), size);
+  EXPECT_EQ(Cli("eval " + s + " --markers " + dir / "m.c3d" + " --report " + s + "/truth/markers.trc").status, 2);
+  // Detections are compared with the truth camera by camera name: a session whose
+  // camera list is reordered gives the same figures.
+  const CliRun before = Cli("eval " + s);
+  SessionInfo info = ReadSessionInfo(s);
+  std::reverse(info.cameras.begin(), info.cameras.end());
+  const std::string r = dir / "reordered";
+  fs::create_directories(r);
+  fs::copy(fs::path(s) / "truth", fs::path(r) / "truth", fs::copy_options::recursive);
+  WriteSessionInfo(r, info);
+  std::string csv = ReadFile(fs::path(s) / "detections.csv");
+  WriteFileAtomic(fs::path(r) / "detections.csv", csv);
+  const CliRun after = Cli("eval " + r);
+  ASSERT_EQ(before.status, 0) << before.err;
+  ASSERT_EQ(after.status, 0) << after.err;
+  const auto line = [](const std::string& out, const std::string& name) {
+    const size_t at = out.find(name);
+    return at == std::string::npos ? std::string() : out.substr(at, out.find('\n', at) - at);
+  };
+  EXPECT_FALSE(line(before.out, "centroid error RMS").empty()) << before.out;
+  EXPECT_EQ(line(after.out, "centroid error RMS"), line(before.out, "centroid error RMS"));
+  EXPECT_EQ(line(after.out, "visible markers detected"), line(before.out, "visible markers detected"));
 }
 
 // A figure of a report written with --report (NaN when absent).
