@@ -14,6 +14,7 @@ namespace mocap {
 
 bool DetectOptions::IsValid(std::string* e) const {
   if (threshold < 1 || threshold > 65535) return *e = "threshold must be 1..65535", false;
+  if (significant_bits < 8 || significant_bits > 16) return *e = "significant bits must be 8..16", false;
   if (min_area < 1 || max_area < min_area) return *e = "need 1 <= min_area <= max_area", false;
   if (!(max_elongation == 0 || max_elongation >= 1)) return *e = "max elongation must be 0 (off) or >= 1", false;
   if (shape_min_area < 0 || coarse_shape_min_area < 0) return *e = "shape min areas must be >= 0", false;
@@ -488,10 +489,11 @@ std::vector<Centroid> DetectMarkers(const Image& img, const DetectOptions& o, De
   if (img.empty()) return {};
   if (img.bits == 16) {
     DetectOptions o16 = o;  // thresholds are given on the 8-bit scale
-    o16.threshold = o.threshold * 256;
-    if (o.rim_margin > 0) o16.rim_margin = o.rim_margin * 256;
-    if (o.background >= 0) o16.background = o.background * 256;
-    o16.split_max_rms = o.split_max_rms * 256;
+    const int scale = 1 << (o.significant_bits - 8);
+    o16.threshold = o.threshold * scale;
+    if (o.rim_margin > 0) o16.rim_margin = o.rim_margin * scale;
+    if (o.background >= 0) o16.background = o.background * scale;
+    o16.split_max_rms = o.split_max_rms * scale;
     return Detect(img, reinterpret_cast<const uint16_t*>(img.data.data()), o16, st);
   }
   return Detect(img, img.data.data(), o, st);

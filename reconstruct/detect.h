@@ -33,6 +33,8 @@ struct DetectOptions {
   double split_min_separation = 0.9;  // centre distance over the sum of the two radii: closer
                                       // discs overlap, the farther one is partly hidden and
                                       // its centre is uncertain
+  int significant_bits = 16;   // of a 16-bit frame's pixels: 12 for 12-bit data stored in the
+                               // low bits (values 0..4095); thresholds scale with it
   bool IsValid(std::string* error) const;
 };
 

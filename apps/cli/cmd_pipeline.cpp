@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <mutex>
+#include <tuple>
 #include <optional>
 #include <iostream>
 
@@ -14,6 +15,7 @@
 #include "capture/session_frames.h"
 #include "core/body_model.h"
 #include "core/parallel.h"
+#include "core/warn.h"
 #include "formats/bvh.h"
 #include "formats/convert.h"
 #include "formats/image_io.h"
@@ -39,6 +41,30 @@ void AddDetectOptions(CLI::App* app, DetectOptions* o) {
   app->add_option("--max-elongation", o->max_elongation,
                   "split (touching markers) or drop blobs more elongated than this (second-moment ratio; 0: keep all)")
       ->capture_default_str();
+  app->add_option("--bits", o->significant_bits,
+                  "significant bits of 16-bit frames (12 for 12-bit data in the low bits, values 0..4095)")
+      ->capture_default_str();
+}
+
+// A camera that gave no centroid at all is named: a wrong threshold, a lens cap, or
+// 16-bit frames holding 12-bit values (`peak` is each camera's brightest pixel seen).
+void WarnCamerasWithoutDetections(const Detections& det, const SessionInfo& info,
+                                  const std::vector<std::pair<int, int>>& peak, const DetectOptions& o) {
+  for (int c = 0; c < det.num_cameras; ++c) {
+    size_t n = 0;
+    for (const auto& f : det.frames) n += f[size_t(c)].size();
+    if (n > 0) continue;
+    std::string w = "camera '" + info.cameras[size_t(c)] + "' gave no detections in any frame";
+    if (size_t(c) < peak.size() && peak[size_t(c)].second > 0) {
+      const auto [value, bits] = peak[size_t(c)];
+      w += " (brightest pixel " + std::to_string(value) + " of " + std::to_string((1 << bits) - 1);
+      const int threshold = bits == 16 ? o.threshold << (o.significant_bits - 8) : o.threshold;
+      w += ", threshold " + std::to_string(threshold) + ")";
+      if (bits == 16 && value < 4096 && o.significant_bits == 16)
+        w += "; its 16-bit frames hold values below 4096: 12-bit data? give --bits 12";
+    }
+    Warn(w);
+  }
 }
 
 // Frames in frames/<camera>/ or in the recorder's frame store.
@@ -69,6 +95,8 @@ Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, 
     for (int c = 0; c < C; ++c)
       if (const int k = rig->Find(info.cameras[c]); k >= 0) cams[c] = &rig->cameras[k];
   std::string size_error;
+  std::vector<std::tuple<int, int, int>> sizes(size_t(C), {0, 0, -1});  // width, height, frame seen first
+  std::vector<std::pair<int, int>> peak(size_t(C), {0, 0});              // brightest pixel, bits
   ParallelFor(F * C, threads, [&](int i) {
     const int f = i / C, c = i % C;
     if (!frames.Has(c, f)) {
@@ -94,9 +122,34 @@ Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, 
                      std::to_string(k->intrinsics.height);
       return;
     }
+    if (!img.empty()) {  // without a calibration, one camera's frames must still share one size
+      std::lock_guard<std::mutex> l(mu);
+      auto& [w, h, first] = sizes[size_t(c)];
+      if (first < 0) {
+        w = img.width, h = img.height, first = f;
+      } else if (img.width != w || img.height != h) {
+        if (size_error.empty())
+          size_error = where() + ": the image is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                       ", but frame " + std::to_string(first) + " of camera '" + info.cameras[c] + "' is " +
+                       std::to_string(w) + "x" + std::to_string(h) + " (one camera's frames have one size)";
+        return;
+      }
+    }
     DetectStats st;
     det.frames[f][c] = DetectMarkers(img, o, &st);
+    int brightest = 0;
+    if (det.frames[f][c].empty() && !img.empty()) {  // only needed to explain a camera that sees nothing
+      if (img.bits == 16)
+        for (size_t k = 0; k + 1 < img.data.size(); k += 2) brightest = std::max(brightest, img.data[k] | img.data[k + 1] << 8);
+      else
+        for (const uint8_t v : img.data) brightest = std::max(brightest, int(v));
+    }
     std::lock_guard<std::mutex> l(mu);
+    if (!img.empty()) {
+      auto& [value, bits] = peak[size_t(c)];
+      value = std::max(value, brightest);
+      bits = img.bits;
+    }
     if (st.rejected_large > 0 && st.blobs == st.rejected_large && img.width * img.height > 0)
       warnings.push_back(where() + ": only oversized blobs (a white or saturated frame?)");
     p.Update(++done);
@@ -106,6 +159,7 @@ Detections DetectSessionFrames(const std::string& dir, const SessionInfo& info, 
   const size_t shown = std::min<size_t>(warnings.size(), 10);
   for (size_t k = 0; k < shown; ++k) std::cerr << "warning: " << warnings[k] << "\n";
   if (warnings.size() > shown) std::cerr << "warning: ... and " << warnings.size() - shown << " more\n";
+  WarnCamerasWithoutDetections(det, info, peak, o);
   return det;
 }
 
@@ -225,12 +279,18 @@ Runner SetupReconstruct(CLI::App* app) {
     Detections det;
     if (fs::exists(dpath)) {
       det = ReadDetectionsCsv(dpath, info);
+      WarnCamerasWithoutDetections(det, info, {}, a->d);
     } else {
       if (!SessionHasAnyFrames(a->session, info))
         throw Error(a->session + ": no detections.csv, no frames/ and no frame store");
       det = DetectSessionFrames(a->session, info, a->d, a->o.threads, &rig, rig_path);
       WriteDetectionsCsv(dpath, det, info);
     }
+    size_t centroids = 0;
+    for (const auto& f : det.frames)
+      for (const auto& c : f) centroids += c.size();
+    if (centroids == 0)
+      throw Error((fs::exists(dpath) ? dpath : a->session) + ": no marker detected in any frame of any camera; nothing to reconstruct");
     MarkerSet ms;
     Skeleton sk;
     LoadBody(a->markerset, a->skeleton, &ms, &sk);

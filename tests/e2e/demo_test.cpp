@@ -209,6 +209,52 @@ TEST(Cli, BadSessionsWarnOrFailClearly) {
   EXPECT_NE(z.err.find("000003.png: the image is 640x512, but"), std::string::npos) << z.err;
   EXPECT_FALSE(fs::exists(dir / "mz.c3d"));
   EXPECT_FALSE(fs::exists(fs::path(s) / "detections.csv"));
+  // Without a rig the same frame is still refused: one camera's frames have one size.
+  fs::remove(fs::path(s) / "rig.json");
+  const CliRun y = Cli("detect " + s);
+  EXPECT_EQ(y.status, 1);
+  EXPECT_NE(y.err.find("(one camera's frames have one size)"), std::string::npos) << y.err;
+  EXPECT_FALSE(fs::exists(fs::path(s) / "detections.csv"));
+}
+
+// A camera whose 16-bit frames hold 12-bit values (0..4095) detects nothing at the 16-bit
+// thresholds: the camera is named with a hint, and --bits 12 detects what the 8-bit
+// frames give.
+TEST(Cli, TwelveBitDataInSixteenBitFrames) {
+  testing::TempDir dir("cli-12bit");
+  const std::string s = dir / "take";
+  ASSERT_EQ(Cli("synth walk --out " + s + " --seconds 0.1 --rig studio-4").status, 0);
+  ASSERT_EQ(Cli("detect " + s).status, 0);
+  const std::string eight = ReadFile(fs::path(s) / "detections.csv");
+  const SessionInfo info = ReadSessionInfo(s);
+  for (int f = 0; f < info.frame_count; ++f) {
+    const std::string p = FramePath(s, "cam1", f, "png");
+    const Image img = ReadImage(p);
+    Image wide(img.width, img.height, 16);
+    for (size_t k = 0; k < img.data.size(); ++k) {
+      const int v = img.data[k] * 4095 / 255;
+      wide.data[2 * k] = uint8_t(v & 0xff);
+      wide.data[2 * k + 1] = uint8_t(v >> 8);
+    }
+    WriteImage(p, wide);
+  }
+  const CliRun d = Cli("detect " + s);
+  ASSERT_EQ(d.status, 0) << d.err;
+  EXPECT_NE(d.err.find("camera 'cam1' gave no detections"), std::string::npos) << d.err;
+  EXPECT_NE(d.err.find("--bits 12"), std::string::npos) << d.err;
+  const CliRun b = Cli("detect " + s + " --bits 12");
+  ASSERT_EQ(b.status, 0) << b.err;
+  EXPECT_EQ(b.err.find("gave no detections"), std::string::npos) << b.err;
+  // Each camera detects as many centroids as from its 8-bit frames.
+  const auto count = [](const std::string& csv, const std::string& cam) {
+    size_t n = 0, at = 0;
+    while ((at = csv.find("," + cam + ",", at)) != std::string::npos) ++n, ++at;
+    return n;
+  };
+  const std::string twelve = ReadFile(fs::path(s) / "detections.csv");
+  EXPECT_GT(count(eight, "cam1"), 0u);
+  EXPECT_EQ(count(twelve, "cam1"), count(eight, "cam1"));
+  EXPECT_EQ(count(twelve, "cam0"), count(eight, "cam0"));
 }
 
 TEST(Cli, SynthDetectReconstructSolveEval) {
