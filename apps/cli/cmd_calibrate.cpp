@@ -116,7 +116,12 @@ Runner SetupIntrinsics(CLI::App* app) {
     if (!ParseLensModel(a->model, &a->opt.model)) throw UsageError("--model: unknown lens model '" + a->model + "'");
     Validate(a->opt, "intrinsics");
     RequireOutput(a->out);
-    if (!a->report.empty()) RequireOutput(a->report);
+    RequireNotAnInput(a->out, a->images);
+    if (!a->report.empty()) {
+      RequireOutput(a->report);
+      RequireNotAnInput(a->report, a->images);
+      RequireNotAnInput(a->report, {a->out});
+    }
     std::vector<calib::BoardView> views;
     int w = 0, h = 0;
     Progress prog("detecting", static_cast<long>(a->images.size()));
@@ -308,6 +313,12 @@ Runner SetupRig(CLI::App* app) {
       RequireOutput(*o);
       RequireOutputOutsideSession(*o, a->session, o == &a->out);
     }
+    // The intrinsics read are kept (a refined calibration may replace the --init rig it
+    // refines, as the floor step may its rig).
+    std::string implicit_intrinsics = (fs::path(a->session) / "intrinsics.json").string();
+    for (const std::string* o : {&a->out, &a->report, &a->report_html})
+      RequireNotAnInput(*o, {a->intrinsics, a->intrinsics.empty() && a->init.empty() ? implicit_intrinsics : ""});
+    for (const std::string* o : {&a->report, &a->report_html}) RequireNotAnInput(*o, {a->init, a->out});
     if (!a->plots.empty()) RequireOutputFolder(a->plots);
     if (!a->target.empty() && !a->report_html.empty())
       throw UsageError("--report-html is written for wand calibrations only");
@@ -415,6 +426,7 @@ Runner SetupFloor(CLI::App* app) {
       RequireOutput(*o);
       RequireOutputOutsideSession(*o, a->session, o == &a->out);
     }
+    RequireNotAnInput(a->report, {a->rig, a->out});
     a->opt.layout = calib::LFrameLayout::Parse(a->lframe);
     Validate(a->opt, "calibrate floor");
     const SessionInfo info = ReadSessionInfo(a->session);

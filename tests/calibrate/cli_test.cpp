@@ -41,6 +41,11 @@ TEST(CalibrateCli, TwoCamerasAndReorderedSessionsCompareWithTheTruth) {
   EXPECT_LT(angle, kTwoCameraAngleTolDeg);
   // The session's own files are never outputs.
   EXPECT_EQ(RunCli("calibrate rig " + (tmp / "wave") + " --wand 0.2,0.3 --out " + (tmp / "wave/session.json")), 2);
+  // Nor are the intrinsics it reads, given or found in the session.
+  EXPECT_EQ(RunCli("calibrate rig " + (tmp / "wave") + " --wand 0.2,0.3 --out " + (tmp / "wave/intrinsics.json")), 2);
+  EXPECT_EQ(RunCli("calibrate rig " + (tmp / "wave") + " --wand 0.2,0.3 --intrinsics " + (tmp / "wave/intrinsics.json") +
+                   " --out " + (tmp / "rig.json") + " --report " + (tmp / "wave/intrinsics.json")),
+            2);
 }
 
 TEST(CalibrateCli, WandWaveToRigAndFloor) {
