@@ -26,6 +26,7 @@ struct Param {
   int type = 0;               // -1 char, 1 byte, 2 int16, 4 float
   std::vector<int> dims;
   size_t data = 0;            // byte offset of the values
+  std::string description;
   size_t count() const {
     size_t n = 1;
     for (int d : dims) n *= size_t(d);
@@ -36,6 +37,33 @@ struct Param {
 std::string Upper(std::string s) {
   for (char& c : s) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
   return s;
+}
+
+// Whether the writer makes GROUP:NAME itself (so a carried copy would clash or go stale).
+bool IsWritten(const std::string& group, const std::string& name) {
+  const auto series = [&](const char* base) {
+    const size_t n = std::strlen(base);
+    return name.compare(0, n, base) == 0 &&
+           std::all_of(name.begin() + long(n), name.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+  };
+  if (group == "MANUFACTURER") return true;
+  if (group == "POINT")
+    return name == "USED" || name == "FRAMES" || name == "DATA_START" || name == "SCALE" || name == "RATE" ||
+           name == "UNITS" || name == "LONG_FRAMES" ||
+           series("LABELS") || series("DESCRIPTIONS");
+  if (group == "ANALOG")
+    return name == "USED" || name == "RATE" || name == "GEN_SCALE" || name == "FORMAT" || name == "BITS" ||
+           series("LABELS") || series("DESCRIPTIONS") || series("UNITS") || series("SCALE") || series("OFFSET");
+  if (group == "TRIAL") return name == "ACTUAL_START_FIELD" || name == "ACTUAL_END_FIELD";
+  return false;
+}
+
+// A record's description: a length byte and that many characters, when they fit.
+std::string Description(std::string_view b, size_t at, size_t limit) {
+  if (at >= limit || at >= b.size()) return "";
+  const size_t n = static_cast<uint8_t>(b[at]);
+  if (at + 1 + n > limit || at + 1 + n > b.size()) return "";
+  return std::string(Trim(b.substr(at + 1, n)));
 }
 
 class Reader {
@@ -94,6 +122,48 @@ class Params {
   explicit Params(const Reader& r) : r_(r) {}
   std::vector<Param> list;
   std::map<int, std::string> groups;
+  std::map<int, std::string> group_desc;
+
+  // The parameters the writer does not write itself, re-encoded in Intel order.
+  std::vector<C3dGroup> Others() const {
+    std::vector<C3dGroup> out;
+    std::map<int, size_t> at;  // group id -> index in out
+    for (const Param& p : list) {
+      const auto g = groups.find(p.group_id);
+      if (g == groups.end() || IsWritten(g->second, p.name)) continue;
+      if (!at.count(p.group_id)) {
+        at[p.group_id] = out.size();
+        C3dGroup G;
+        G.name = g->second;
+        const auto d = group_desc.find(p.group_id);
+        if (d != group_desc.end()) G.description = d->second;
+        out.push_back(std::move(G));
+      }
+      C3dParameter q;
+      q.name = p.name;
+      q.description = p.description;
+      q.type = p.type;
+      q.dims = p.dims;
+      const size_t n = p.count();
+      if (p.type == -1 || p.type == 1) {
+        q.data = std::string(r_.b_.substr(p.data, n));
+      } else if (p.type == 2) {
+        for (size_t i = 0; i < n; ++i) {
+          const uint16_t u = r_.U16(p.data + 2 * i);
+          q.data += char(u & 0xff);
+          q.data += char(u >> 8);
+        }
+      } else {
+        q.data.resize(4 * n);
+        for (size_t i = 0; i < n; ++i) {
+          const float f = r_.F32(p.data + 4 * i);
+          std::memcpy(q.data.data() + 4 * i, &f, 4);
+        }
+      }
+      out[at[p.group_id]].parameters.push_back(std::move(q));
+    }
+    return out;
+  }
 
   const Param* Find(const std::string& group, const std::string& name) const {
     for (const Param& p : list) {
@@ -235,6 +305,7 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
     const long off = r.I16(q);
     if (id < 0) {
       P.groups[-id] = name;
+      if (q + 2 < plimit) P.group_desc[-id] = Description(bytes, q + 2, plimit);
     } else {
       Param prm;
       prm.group_id = id;
@@ -252,6 +323,7 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
       }
       prm.data = q + 4 + nd;
       r.Need(prm.data, prm.count() * size_t(std::abs(prm.type)), "a parameter's values");
+      prm.description = Description(bytes, prm.data + prm.count() * size_t(std::abs(prm.type)), plimit);
       P.list.push_back(std::move(prm));
     }
     if (off == 0) break;  // 0 marks the last record
@@ -263,6 +335,7 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
     auto g = P.groups.find(prm.group_id);
     out.parameters[(g == P.groups.end() ? "?" : g->second) + ":" + prm.name] = P.Text(prm);
   }
+  out.other_parameters = P.Others();
 
   // Point section layout; parameters win over the header where both exist.
   const Param* scale_param = P.Find("POINT", "SCALE");
@@ -514,6 +587,14 @@ class ParamWriter {
       ++k;
     } while (i < v.size());
   }
+  // A parameter carried from another file as it was; one that a record cannot hold
+  // (32767 bytes at most) is left out.
+  void Carried(int gid, const C3dParameter& p) {
+    if (p.name.empty() || p.name.size() > 127 || p.dims.size() > 7 ||
+        p.data.size() + p.dims.size() + p.description.size() + 8 > 32767)
+      return;
+    Record(gid, p.name, p.type, p.dims, p.data, p.description);
+  }
   std::string Finish() {
     // The last record's "next" offset is 0: the end of the chain.
     if (last_off_ != std::string::npos) out_[last_off_] = out_[last_off_ + 1] = 0;
@@ -537,8 +618,8 @@ class ParamWriter {
     out_ += t;
   }
   void Record(int gid, const std::string& name, int type, const std::vector<int>& dims,
-              const std::string& data) {
-    const std::string desc;
+              const std::string& data, const std::string& description = "") {
+    const std::string desc = description.substr(0, 255);
     const size_t next = 2 + 1 + 1 + dims.size() + data.size() + 1 + desc.size();
     if (next > 32767) throw Error("C3D writer: parameter " + name + " is too large");
     Begin(gid, name);
@@ -596,9 +677,25 @@ std::string C3dToBytes(const MarkerTrajectories& m, const C3dWriteOptions& opt) 
   std::vector<std::string> desc = opt.descriptions;
   desc.resize(nm);
   W.StringSeries(1, "DESCRIPTIONS", desc);
-  W.String(1, "X_SCREEN", "+X");
-  W.String(1, "Y_SCREEN", "+Z");
   if (nf > 65535) W.Floats(1, "LONG_FRAMES", {float(nf)}, true);
+  // Parameters carried into one of the writer's own groups follow its own ones.
+  const auto carried = [&](const std::string& group, int gid) {
+    if (opt.other_parameters)
+      for (const C3dGroup& g : *opt.other_parameters)
+        if (g.name == group)
+          for (const C3dParameter& p : g.parameters) W.Carried(gid, p);
+  };
+  // The screen axes of the file the points came from, else Z up.
+  bool screen_carried = false;
+  if (opt.other_parameters)
+    for (const C3dGroup& g : *opt.other_parameters)
+      if (g.name == "POINT")
+        for (const C3dParameter& p : g.parameters) screen_carried |= p.name == "X_SCREEN" || p.name == "Y_SCREEN";
+  if (!screen_carried) {
+    W.String(1, "X_SCREEN", "+X");
+    W.String(1, "Y_SCREEN", "+Z");
+  }
+  carried("POINT", 1);
   W.Group(2, "ANALOG", "Analog data parameters");
   W.Int16s(2, "USED", {na}, true);
   W.Floats(2, "RATE", {float(m.fps * spf)}, true);
@@ -615,12 +712,25 @@ std::string C3dToBytes(const MarkerTrajectories& m, const C3dWriteOptions& opt) 
   }
   W.String(2, "FORMAT", "SIGNED");
   W.Int16s(2, "BITS", {16}, true);
+  if (na > 0) carried("ANALOG", 2);  // (without analog channels they describe nothing)
   W.Group(3, "TRIAL", "Trial parameters");
   W.Int16s(3, "ACTUAL_START_FIELD", {int(first & 0xffff), int(first >> 16)});
   W.Int16s(3, "ACTUAL_END_FIELD", {int(last & 0xffff), int(last >> 16)});
+  carried("TRIAL", 3);
   W.Group(4, "MANUFACTURER", "Writer of this file");
   W.String(4, "COMPANY", "mocap");
   W.String(4, "SOFTWARE", "mocap formats");
+  if (opt.other_parameters) {
+    int next_id = 5;
+    for (const C3dGroup& g : *opt.other_parameters) {
+      if (g.name == "POINT" || g.name == "ANALOG" || g.name == "TRIAL" || g.name == "MANUFACTURER") continue;
+      if (g.name.empty() || g.name.size() > 127) continue;
+      if (next_id > 127) throw Error("C3D writer: more than 127 parameter groups");
+      const int gid = next_id++;
+      W.Group(gid, g.name, g.description);
+      for (const C3dParameter& p : g.parameters) W.Carried(gid, p);
+    }
+  }
   std::string params = W.Finish();
 
   const size_t pbytes = 4 + params.size();
@@ -698,6 +808,7 @@ void WriteC3dFile(const std::string& path, const C3dFile& f) {
   o.residual_scale = std::abs(f.point_scale) > 0 ? std::abs(f.point_scale) : 0.0;
   o.first_frame = std::max(1, f.first_frame);
   o.units = f.point_units == "m" ? "m" : "mm";
+  o.other_parameters = &f.other_parameters;
   WriteFileAtomic(path, C3dToBytes(f.markers, o));
 }
 

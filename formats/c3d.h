@@ -25,6 +25,20 @@ struct C3dAnalog {
   int num_channels() const { return static_cast<int>(labels.size()); }
 };
 
+// A parameter as the file holds it, for carrying groups the suite does not interpret
+// (FORCE_PLATFORM, EVENT, SUBJECTS, ...) from one C3D to another. Values are in Intel
+// byte order (16-bit little-endian, IEEE floats), whatever the processor of the file.
+struct C3dParameter {
+  std::string name, description;
+  int type = 0;           // -1 char, 1 byte, 2 int16, 4 float
+  std::vector<int> dims;
+  std::string data;       // count x |type| bytes
+};
+struct C3dGroup {
+  std::string name, description;
+  std::vector<C3dParameter> parameters;
+};
+
 struct C3dFile {
   MarkerTrajectories markers;             // metres
   std::vector<std::string> descriptions;  // POINT:DESCRIPTIONS, one per marker (may be empty)
@@ -39,6 +53,9 @@ struct C3dFile {
   std::vector<std::string> warnings;      // disagreements the reader worked around
   // Every parameter as text ("GROUP:NAME" -> values joined by ", "), for info.
   std::map<std::string, std::string> parameters;
+  // The parameters a writer does not make itself, by group, in file order: whole groups
+  // other than POINT, ANALOG, TRIAL and MANUFACTURER, and those groups' other parameters.
+  std::vector<C3dGroup> other_parameters;
 };
 
 C3dFile ReadC3dFile(const std::string& path);
@@ -54,12 +71,16 @@ struct C3dWriteOptions {
   std::vector<std::string> descriptions;  // optional, one per marker
   const C3dAnalog* analog = nullptr;      // optional analog channels to store
   int first_frame = 1;
+  // Parameters carried from another C3D (C3dFile::other_parameters). The ANALOG group's
+  // are left out when no analog channels are written.
+  const std::vector<C3dGroup>* other_parameters = nullptr;
 };
 
 std::string C3dToBytes(const MarkerTrajectories& m, const C3dWriteOptions& opt = {});
 void WriteC3d(const std::string& path, const MarkerTrajectories& m,
               const C3dWriteOptions& opt = {});
-// Writes everything a C3dFile holds (markers, descriptions, analog), keeping its scale.
+// Writes everything a C3dFile holds (markers, descriptions, analog, other parameters),
+// keeping its scale.
 void WriteC3dFile(const std::string& path, const C3dFile& f);
 
 }  // namespace mocap

@@ -103,6 +103,92 @@ MarkerTrajectories YUp(MarkerTrajectories m) {
 
 }  // namespace
 
+namespace {
+// Leaves out the carried C3D parameters that hold positions (FORCE_PLATFORM: corners and
+// origins) and, with `axes`, POINT:X_SCREEN/Y_SCREEN, when the points change units or
+// axes: carried, they would no longer match the points. Says so when something goes.
+void DropGeometry(std::vector<C3dGroup>* groups, const std::string& out, const std::string& why, bool axes) {
+  bool plates = false;
+  std::erase_if(*groups, [&](const C3dGroup& g) { return g.name == "FORCE_PLATFORM" && (plates = true); });
+  if (axes)
+    for (C3dGroup& g : *groups)
+      if (g.name == "POINT")
+        std::erase_if(g.parameters, [](const C3dParameter& p) { return p.name == "X_SCREEN" || p.name == "Y_SCREEN"; });
+  if (plates) Warn(out + ": the FORCE_PLATFORM parameters are left out: " + why);
+}
+}  // namespace
+
+C3dFile ReadMarkerFile(const std::string& in) {
+  C3dFile c3d;
+  const FileKind ki = KindOfPath(in);
+  if (ki == FileKind::kC3d) {
+    c3d = ReadC3dFile(in);
+  } else if (ki == FileKind::kTrc) {
+    TrcReadInfo info;
+    c3d.markers = ParseTrc(ReadFile(in), in, &info);
+    for (const std::string& w : info.warnings) Warn(in + ": " + w);
+    c3d.first_frame = info.first_frame;
+  } else if (ki == FileKind::kCsv) {
+    c3d.markers = ReadMarkersCsv(in);
+  } else {
+    throw UsageError(in + ": not a marker file (.c3d, .trc or .csv)");
+  }
+  if (ki != FileKind::kC3d) c3d.point_scale = 0;  // no residual scale to keep
+  return c3d;
+}
+
+bool ResampleMarkerFile(C3dFile* f, double fps) {
+  // The first frame keeps its time: frame n at (n - 1) / rate.
+  f->first_frame = 1 + int(std::lround((f->first_frame - 1) * fps / f->markers.fps));
+  f->markers = ResampleMarkers(f->markers, fps);
+  const bool dropped = f->analog.num_channels() > 0;
+  f->analog = C3dAnalog();
+  // Force plates name analog channels, which are gone.
+  std::erase_if(f->other_parameters, [](const C3dGroup& g) { return g.name == "FORCE_PLATFORM"; });
+  return dropped;
+}
+
+void WriteMarkerFile(const std::string& out, const C3dFile& c3d, std::string units, int precision) {
+  const FileKind ko = KindOfPath(out);
+  const MarkerTrajectories& m = c3d.markers;
+  // Millimetres by default; a C3D in metres stays in metres as C3D (its float data).
+  if (units.empty()) units = (c3d.point_units == "m" && ko == FileKind::kC3d) ? "m" : "mm";
+  if (ko == FileKind::kC3d) {
+    if (units != "mm" && units != "m") throw UsageError("C3D units are mm or m");
+    C3dWriteOptions wo;
+    wo.units = units;
+    // The other parameter groups (force plates, events, subjects) go along, unless the
+    // lengths some of them hold (force plate corners) would now be in other units.
+    std::string file_units = c3d.point_units;
+    for (char& ch : file_units) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+    std::vector<C3dGroup> others = c3d.other_parameters;
+    if (units != file_units)
+      DropGeometry(&others, out, "they hold lengths in " + c3d.point_units + ", the file is written in " + units, false);
+    wo.other_parameters = &others;
+    wo.descriptions = c3d.descriptions;
+    wo.analog = c3d.analog.num_channels() > 0 ? &c3d.analog : nullptr;
+    wo.residual_scale = std::abs(c3d.point_scale);  // 0 (not from a C3D): one that fits
+    wo.first_frame = std::max(1, c3d.first_frame);
+    WriteC3d(out, m, wo);
+  } else if (ko == FileKind::kTrc) {
+    if (units != "mm" && units != "m" && units != "cm" && units != "in")
+      throw UsageError("TRC units are mm, cm, m or in");
+    TrcWriteOptions wo;
+    wo.units = units;
+    if (precision > 0) wo.precision = precision;
+    wo.first_frame = c3d.first_frame;
+    WriteTrc(out, m, wo);
+  } else if (ko == FileKind::kCsv) {
+    if (units != "mm" && units != "m") throw UsageError("CSV units are mm or m");
+    MarkersCsvWriteOptions wo;
+    wo.units = units;
+    if (precision > 0) wo.precision = precision;
+    WriteMarkersCsv(out, m, wo);
+  } else {
+    throw UsageError(out + ": marker output must be .c3d, .trc or .csv");
+  }
+}
+
 std::string ConvertFile(const std::string& in, const std::string& out, const ConvertOptions& opt) {
   const FileKind ki = KindOfPath(in), ko = KindOfPath(out);
   if (ki == FileKind::kUnknown) throw UsageError(in + ": unknown extension (bvh, amc, c3d, trc, csv)");
@@ -157,56 +243,15 @@ std::string ConvertFile(const std::string& in, const std::string& out, const Con
   }
   if (!IsMarkerKind(ko)) throw UsageError("marker trajectories convert to .c3d, .trc or .csv, not " + out);
   if (opt.order) throw UsageError("--order applies to motions, not marker files");
-  C3dFile c3d;
-  const bool from_c3d = ki == FileKind::kC3d;
-  if (from_c3d) {
-    c3d = ReadC3dFile(in);
-  } else if (ki == FileKind::kTrc) {
-    TrcReadInfo info;
-    c3d.markers = ParseTrc(ReadFile(in), in, &info);
-    for (const std::string& w : info.warnings) Warn(in + ": " + w);
-    c3d.first_frame = info.first_frame;
-  }
-  else {
-    c3d.markers = ReadMarkersCsv(in);
-  }
+  C3dFile c3d = ReadMarkerFile(in);
   MarkerTrajectories& m = c3d.markers;
   bool analog_dropped = false;
-  if (opt.fps) {
-    // The first frame keeps its time: frame n at (n - 1) / rate.
-    c3d.first_frame = 1 + int(std::lround((c3d.first_frame - 1) * *opt.fps / m.fps));
-    m = ResampleMarkers(m, *opt.fps);
-    analog_dropped = c3d.analog.num_channels() > 0;
-    c3d.analog = C3dAnalog();
+  if (opt.fps) analog_dropped = ResampleMarkerFile(&c3d, *opt.fps);
+  if (opt.up && *opt.up == 'Y') {
+    m = YUp(m);
+    if (ko == FileKind::kC3d) DropGeometry(&c3d.other_parameters, out, "they hold positions in the Z-up axes", true);
   }
-  if (opt.up && *opt.up == 'Y') m = YUp(m);
-  std::string units = opt.units;
-  // Millimetres by default; a C3D in metres stays in metres as C3D (its float data).
-  if (units.empty()) units = (from_c3d && c3d.point_units == "m" && ko == FileKind::kC3d) ? "m" : "mm";
-  if (ko == FileKind::kC3d) {
-    if (units != "mm" && units != "m") throw UsageError("C3D units are mm or m");
-    C3dWriteOptions wo;
-    wo.units = units;
-    wo.descriptions = c3d.descriptions;
-    wo.analog = c3d.analog.num_channels() > 0 ? &c3d.analog : nullptr;
-    if (from_c3d) wo.residual_scale = std::abs(c3d.point_scale);
-    wo.first_frame = std::max(1, c3d.first_frame);
-    WriteC3d(out, m, wo);
-  } else if (ko == FileKind::kTrc) {
-    if (units != "mm" && units != "m" && units != "cm" && units != "in")
-      throw UsageError("TRC units are mm, cm, m or in");
-    TrcWriteOptions wo;
-    wo.units = units;
-    if (opt.precision > 0) wo.precision = opt.precision;
-    wo.first_frame = c3d.first_frame;
-    WriteTrc(out, m, wo);
-  } else {
-    if (units != "mm" && units != "m") throw UsageError("CSV units are mm or m");
-    MarkersCsvWriteOptions wo;
-    wo.units = units;
-    if (opt.precision > 0) wo.precision = opt.precision;
-    WriteMarkersCsv(out, m, wo);
-  }
+  WriteMarkerFile(out, c3d, opt.units, opt.precision);
   sum << m.num_markers() << " markers, " << m.num_frames << " frames at " << Fmt("%.6g", m.fps) << " Hz -> "
       << out;
   if (analog_dropped) sum << " (analog channels dropped by resampling)";

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/rotation.h"
+#include "formats/c3d.h"
 
 namespace mocap {
 
@@ -31,6 +32,17 @@ struct ConvertOptions {
 // Converts IN to OUT; returns a one-line summary. Throws UsageError for a request that
 // makes no sense (markers to a motion, unknown extension), Error for bad input.
 std::string ConvertFile(const std::string& in, const std::string& out, const ConvertOptions& opt);
+
+// A marker file (.c3d, .trc, .csv) with what it carries besides the trajectories: a
+// C3D's descriptions, analog channels, residual scale and first frame number; a TRC's
+// first frame number (point_scale is 0 for files other than C3D).
+C3dFile ReadMarkerFile(const std::string& path);
+// Resamples the trajectories (linear, gaps kept) and moves the first frame number so that
+// it keeps its time; analog channels are dropped (returns whether there were any).
+bool ResampleMarkerFile(C3dFile* f, double fps);
+// Writes a marker file by extension, carrying what the format holds. `units` "" is the
+// default: millimetres, or metres for a C3D read in metres; `precision` 0 the format's.
+void WriteMarkerFile(const std::string& path, const C3dFile& f, std::string units = "", int precision = 0);
 
 // A multi-line description: joints, channels, frames, rate, markers, gaps.
 // `skeleton` is the ASF for an AMC file.

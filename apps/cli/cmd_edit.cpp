@@ -7,6 +7,7 @@
 
 #include "apps/cli/command.h"
 #include "apps/cli/options.h"
+#include "core/warn.h"
 #include "formats/c3d.h"
 #include "formats/convert.h"
 #include "formats/resample.h"
@@ -52,14 +53,6 @@ struct FileArgs {
 
 bool IsMarkerFile(const std::string& p) { return IsMarkerKind(KindOfPath(p)); }
 
-MarkerTrajectories ReadEditMarkers(const std::string& p) {
-  return KindOfPath(p) == FileKind::kC3d ? ReadC3d(p) : ReadTrc(p);
-}
-void WriteEditMarkers(const std::string& p, const MarkerTrajectories& m) {
-  if (KindOfPath(p) == FileKind::kC3d) WriteC3d(p, m);
-  else if (KindOfPath(p) == FileKind::kTrc) WriteTrc(p, m);
-  else throw UsageError(p + ": marker output must be .trc or .c3d");
-}
 
 void Finish(Report& rep, const std::string& out, const std::string& report) {
   EmitReport(rep, report);
@@ -105,10 +98,13 @@ Runner SetupFilter(CLI::App* app) {
     }
     Validate(f, "filter");
     if (IsMarkerFile(a->in)) {
-      const MarkerTrajectories m = ReadEditMarkers(a->in);
-      WriteEditMarkers(a->out, edit::FilterMarkers(m, f));
-      rep.Add("filter", "markers", m.num_markers(), "count");
-      rep.Add("filter", "frames", m.num_frames, "count");
+      // What the file carries besides the trajectories (a C3D's analog channels,
+      // descriptions, first frame) goes through unchanged: filtering keeps the timing.
+      C3dFile m = ReadMarkerFile(a->in);
+      m.markers = edit::FilterMarkers(m.markers, f);
+      WriteMarkerFile(a->out, m);
+      rep.Add("filter", "markers", m.markers.num_markers(), "count");
+      rep.Add("filter", "frames", m.markers.num_frames, "count");
     } else {
       const auto opt = a->files.Options();
       const edit::MotionFile m = edit::ReadMotionFile(a->in, opt);
@@ -144,11 +140,13 @@ Runner SetupResample(CLI::App* app) {
     Validate(a->r, "resample");
     Report rep;
     if (IsMarkerFile(a->in)) {
-      const MarkerTrajectories m = ReadEditMarkers(a->in);
-      const MarkerTrajectories o = ResampleMarkers(m, a->fps);
-      WriteEditMarkers(a->out, o);
-      rep.Add("resample", "frames in", m.num_frames, "count");
-      rep.Add("resample", "frames out", o.num_frames, "count");
+      C3dFile m = ReadMarkerFile(a->in);
+      const int frames_in = m.markers.num_frames;
+      if (ResampleMarkerFile(&m, a->fps))
+        Warn(a->in + ": its analog channels are not resampled and are left out of " + a->out);
+      WriteMarkerFile(a->out, m);
+      rep.Add("resample", "frames in", frames_in, "count");
+      rep.Add("resample", "frames out", m.markers.num_frames, "count");
     } else {
       const auto opt = a->files.Options();
       const edit::MotionFile m = edit::ReadMotionFile(a->in, opt);

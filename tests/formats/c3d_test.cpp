@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 
 #include "core/error.h"
@@ -160,10 +161,66 @@ TEST(C3d, RoundTripOfEverySampleIsLossless) {
     ASSERT_EQ(b.analog.values.size(), a.analog.values.size());
     for (size_t i = 0; i < a.analog.values.size(); ++i)
       ASSERT_NEAR(b.analog.values[i], a.analog.values[i], 1e-6 * (1 + std::abs(a.analog.values[i])));
+    // Every parameter the writer does not make itself comes through with its values
+    // (force plates, events, subjects; DEC and MIPS values re-encoded for Intel).
+    EXPECT_GE(b.other_parameters.size(), a.other_parameters.size());  // + POINT's screen axes
+    for (const C3dGroup& g : a.other_parameters)
+      for (const C3dParameter& p : g.parameters) {
+        const std::string key = g.name + ":" + p.name;
+        ASSERT_TRUE(b.parameters.count(key)) << key;
+        EXPECT_EQ(b.parameters.at(key), a.parameters.at(key)) << key;
+      }
     // A second trip is bit-exact.
     WriteC3dFile(tmp / "out2.c3d", b);
     EXPECT_EQ(ReadFile(tmp / "out.c3d"), ReadFile(tmp / "out2.c3d"));
   }
+  // The Vicon file's force plates, events and subject survive by name.
+  const C3dFile v = ReadC3dFile(tmp / "out.c3d");
+  const C3dFile vicon = ReadC3dFile(data + "/c3d/Vicon.c3d");
+  for (const char* key : {"FORCE_PLATFORM:CORNERS", "FORCE_PLATFORM:CHANNEL", "EVENT:TIMES", "EVENT:LABELS",
+                          "SUBJECTS:NAMES"}) {
+    ASSERT_TRUE(vicon.parameters.count(key)) << key;
+    EXPECT_EQ(ParseC3d(C3dToBytes(vicon.markers, [&] {
+                         C3dWriteOptions o;
+                         o.other_parameters = &vicon.other_parameters;
+                         o.analog = &vicon.analog;
+                         return o;
+                       }()),
+                       "x")
+                  .parameters.at(key),
+              vicon.parameters.at(key))
+        << key;
+  }
+  EXPECT_FALSE(v.other_parameters.empty());
+}
+
+TEST(C3d, OtherParametersRoundTripWithTheirDescriptions) {
+  MarkerTrajectories m;
+  m.fps = 100;
+  m.Resize(2, {"A"});
+  m.at(0, 0) = Eigen::Vector3d(0.1, 0.2, 0.3);
+  C3dGroup plates{"FORCE_PLATFORM", "Force platforms", {}};
+  C3dParameter used{"USED", "Number of plates", 2, {}, std::string("\x02\x00", 2)};
+  C3dParameter corners{"CORNERS", "Corner positions", 4, {3, 4, 1}, std::string(48, '\0')};
+  for (int i = 0; i < 12; ++i) {
+    const float f = 100.5f * i;
+    std::memcpy(corners.data.data() + 4 * i, &f, 4);
+  }
+  plates.parameters = {used, corners};
+  C3dGroup point{"POINT", "", {{"X_SCREEN", "", -1, {2}, "+Y"}}};
+  const std::vector<C3dGroup> others = {point, plates};
+  C3dWriteOptions o;
+  o.other_parameters = &others;
+  const C3dFile f = ParseC3d(C3dToBytes(m, o), "mem.c3d");
+  EXPECT_EQ(f.parameters.at("POINT:X_SCREEN"), "+Y");  // the carried axis, not the writer's own
+  EXPECT_EQ(f.parameters.at("FORCE_PLATFORM:USED"), "2");
+  EXPECT_EQ(f.parameters.at("FORCE_PLATFORM:CORNERS").substr(0, 17), "0, 100.5, 201, 30");
+  ASSERT_EQ(f.other_parameters.size(), 2u);
+  EXPECT_EQ(f.other_parameters[1].name, "FORCE_PLATFORM");
+  EXPECT_EQ(f.other_parameters[1].description, "Force platforms");
+  EXPECT_EQ(f.other_parameters[1].parameters[1].description, "Corner positions");
+  EXPECT_EQ(f.other_parameters[1].parameters[1].dims, (std::vector<int>{3, 4, 1}));
+  EXPECT_EQ(f.other_parameters[1].parameters[1].data, corners.data);
 }
 
 MarkerTrajectories Synthetic(int frames, int markers) {
