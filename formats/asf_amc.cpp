@@ -9,6 +9,7 @@
 #include <unordered_map>
 
 #include "core/error.h"
+#include "core/warn.h"
 #include "core/fileio.h"
 #include "formats/text.h"
 
@@ -742,6 +743,159 @@ void AsfAmcToMotion(const AsfSkeleton& a, const AmcMotion& amc, const AsfConvert
   ChangeAxes(FileFromWorld(opt.up).Inverse(), MetresPerUnit(opt, a.length_unit), &s, &m);
   *skel = std::move(s);
   *motion = std::move(m);
+}
+
+void WarnOfAmcRate(const std::string& path, double frame_time) {
+  if (SameFrameTime(frame_time, 1.0 / 120)) return;
+  char rate[32];
+  std::snprintf(rate, sizeof(rate), "%.6g", 1.0 / frame_time);
+  Warn(path + ": AMC files carry no frame rate and are read as 120 Hz; this motion is " + rate +
+       " Hz (read it back with --amc-fps " + rate + ")");
+}
+
+namespace {
+// Angles for rotation dofs `axes` (applied in that order, column form: M = R(a0) R(a1)..)
+// that give M, nearest to `prev` (same length) when given. False when an axis repeats.
+bool SolveDofAngles(const Eigen::Matrix3d& M, const std::vector<int>& axes, const double* prev,
+                    std::vector<double>* out) {
+  std::array<int, 3> full{};
+  size_t n = 0;
+  for (int ax : axes) {
+    if (std::find(full.begin(), full.begin() + long(n), ax) != full.begin() + long(n)) return false;
+    full[n++] = ax;
+  }
+  for (int ax = 0; ax < 3 && n < 3; ++ax)
+    if (std::find(full.begin(), full.begin() + long(n), ax) == full.begin() + long(n)) full[n++] = ax;
+  EulerOrder order;
+  if (!EulerOrderFromAxes(full[0], full[1], full[2], &order)) return false;
+  Eigen::Vector3d e;
+  if (prev) {
+    Eigen::Vector3d near = Eigen::Vector3d::Zero();
+    for (size_t k = 0; k < axes.size(); ++k) near[long(k)] = prev[k];
+    e = MatrixToEulerNear(M, order, near);
+  } else {
+    e = MatrixToEuler(M, order);
+  }
+  // The axes the bone lacks take what the rotation has about them: dropped.
+  out->assign(e.data(), e.data() + axes.size());
+  return true;
+}
+}  // namespace
+
+bool MotionToAmcOfAsf(const AsfSkeleton& a, const Skeleton& skel_in, const Motion& motion_in,
+                      const AsfConvertOptions& opt, AmcMotion* amc, std::string* why) {
+  const auto fail = [&](const std::string& w) {
+    if (why) *why = w;
+    return false;
+  };
+  // The skeleton AsfAmcToMotion makes of this ASF, to check that the motion is of it.
+  Skeleton ref;
+  {
+    AmcMotion none;
+    none.num_values = a.num_values();
+    Motion unused;
+    AsfAmcToMotion(a, none, opt, &ref, &unused);
+  }
+  if (skel_in.num_joints() != ref.num_joints()) return fail("the skeleton is not the ASF's (joint count)");
+  for (int j = 0; j < ref.num_joints(); ++j)
+    if (skel_in.joints[size_t(j)].name != ref.joints[size_t(j)].name ||
+        skel_in.joints[size_t(j)].channels != ref.joints[size_t(j)].channels)
+      return fail("the skeleton is not the ASF's (joint " + ref.joints[size_t(j)].name + ")");
+  if (motion_in.num_channels != ref.num_channels()) return fail("the motion does not match the skeleton");
+  // Back to the file's axes and length units, where the plan of AsfAmcToMotion holds.
+  Skeleton s = skel_in;
+  Motion m = motion_in;
+  ChangeAxes(FileFromWorld(opt.up), 1.0 / MetresPerUnit(opt, a.length_unit), &s, &m);
+  const EulerOrder order = opt.order.value_or(EulerOrder::kZYX);
+  const int nb = static_cast<int>(a.bones.size());
+  const std::vector<int> first = a.FirstValue();
+  AmcMotion out;
+  out.frame_time = m.frame_time;
+  out.num_frames = m.num_frames;
+  out.num_values = a.num_values();
+  out.values.assign(size_t(out.num_frames) * out.num_values, 0.0);
+  // Rotation dofs of a dof list, in column order (the channels AsfAmcToMotion makes).
+  const auto rotation_dofs = [](const std::vector<Channel>& dofs) {
+    std::vector<int> idx;
+    for (size_t d = 0; d < dofs.size(); ++d)
+      if (IsRotation(dofs[d])) idx.push_back(int(d));
+    std::reverse(idx.begin(), idx.end());
+    return idx;
+  };
+  // Solves dofs `dofs` (values at v) for the rotation `Q` seen through the axis C.
+  const auto put_rotation = [&](const std::vector<Channel>& dofs, const Eigen::Matrix3d& C, const double* ch,
+                                double* v, const double* prev_v) {
+    const std::vector<int> rot = rotation_dofs(dofs);
+    if (rot.empty()) return true;
+    if (NearIdentity(C)) {  // the channels are the dofs, reversed
+      for (size_t k = 0; k < rot.size(); ++k) v[rot[k]] = ch[k];
+      return true;
+    }
+    const Eigen::Matrix3d Q = EulerToMatrix(Eigen::Vector3d(ch[0], ch[1], ch[2]), order);
+    const Eigen::Matrix3d M = C.transpose() * Q * C;
+    std::vector<int> axes;
+    for (int d : rot) axes.push_back(ChannelAxis(dofs[size_t(d)]));
+    std::vector<double> prev, got;
+    if (prev_v)
+      for (int d : rot) prev.push_back(prev_v[d]);
+    if (!SolveDofAngles(M, axes, prev_v ? prev.data() : nullptr, &got)) return false;
+    for (size_t k = 0; k < rot.size(); ++k) v[rot[k]] = got[k];
+    return true;
+  };
+  const auto put_translation = [&](const std::vector<Channel>& dofs, const Eigen::Matrix3d& C, const double* ch,
+                                   double* v) {
+    const Eigen::Vector3d t = C.transpose() * Eigen::Vector3d(ch[0], ch[1], ch[2]);
+    std::array<int, 3> seen{};
+    for (size_t d = 0; d < dofs.size(); ++d)
+      if (!IsRotation(dofs[d])) {
+        const int ax = ChannelAxis(dofs[d]);
+        if (seen[size_t(ax)]++) return false;
+        v[d] = t[ax];
+      }
+    return true;
+  };
+  const Eigen::Matrix3d Cr = AxisMatrix(a.orientation, a.root_axis);
+  for (int f = 0; f < m.num_frames; ++f) {
+    const double* o = m.frame(f);
+    double* v = out.frame(f);
+    const double* pv = f > 0 ? out.frame(f - 1) : nullptr;
+    // The root: positions as they are, then its rotation.
+    const Joint& R = s.joints[0];
+    size_t k = 0;
+    for (size_t d = 0; d < a.root_order.size(); ++d)
+      if (!IsRotation(a.root_order[d])) v[d] = o[R.first_channel + int(k++)];
+    if (!put_rotation(a.root_order, Cr, o + R.first_channel + k, v, pv))
+      return fail("the root's rotation dofs repeat an axis");
+    for (int i = 0; i < nb; ++i) {
+      const AsfBone& b = a.bones[size_t(i)];
+      const Joint& J = s.joints[size_t(i + 1)];  // bone joints follow the root in bone order
+      int c = J.first_channel;
+      if (b.parent >= 0 && HasTranslation(a.bones[size_t(b.parent)].dofs)) {
+        const AsfBone& pb = a.bones[size_t(b.parent)];
+        if (!put_translation(pb.dofs, AxisMatrix(pb.axis, pb.axis_order), o + c, v + first[size_t(b.parent)]))
+          return fail("bone " + pb.name + ": its translation dofs repeat an axis");
+        c += 3;
+      }
+      if (!put_rotation(b.dofs, AxisMatrix(b.axis, b.axis_order), o + c, v + first[size_t(i)],
+                        pv ? pv + first[size_t(i)] : nullptr))
+        return fail("bone " + b.name + ": its rotation dofs repeat an axis");
+    }
+    // Leaf bones' translation dofs live on their tip joints.
+    std::vector<char> has_child(size_t(nb), 0);
+    for (const AsfBone& b : a.bones)
+      if (b.parent >= 0) has_child[size_t(b.parent)] = 1;
+    int tip = nb + 1;
+    for (int i = 0; i < nb; ++i) {
+      if (has_child[size_t(i)]) continue;
+      const Joint& T = s.joints[size_t(tip++)];
+      if (!HasTranslation(a.bones[size_t(i)].dofs)) continue;
+      if (!put_translation(a.bones[size_t(i)].dofs, AxisMatrix(a.bones[size_t(i)].axis, a.bones[size_t(i)].axis_order),
+                           o + T.first_channel, v + first[size_t(i)]))
+        return fail("bone " + a.bones[size_t(i)].name + ": its translation dofs repeat an axis");
+    }
+  }
+  *amc = std::move(out);
+  return true;
 }
 
 void MotionToAsfAmc(const Skeleton& skel_in, const Motion& motion_in, const AsfConvertOptions& opt,

@@ -64,6 +64,7 @@ struct AmcMotion {
   int num_values = 0;
   std::vector<double> values;  // num_frames x num_values; radians and file length units
   const double* frame(int f) const { return values.data() + size_t(f) * num_values; }
+  double* frame(int f) { return values.data() + size_t(f) * num_values; }
 };
 
 AsfSkeleton ParseAsf(std::string_view text, const std::string& path_for_errors);
@@ -98,6 +99,18 @@ struct AsfConvertOptions {
 // bone's start, the root joint named "root", an End Site at every leaf bone's tip.
 void AsfAmcToMotion(const AsfSkeleton& asf, const AmcMotion& amc, const AsfConvertOptions& opt,
                     Skeleton* skel, Motion* motion);
+// AMC files carry no frame rate and are read as 120 Hz (CMU's): a warning naming the
+// rate to read PATH back with when `frame_time` is another rate's.
+void WarnOfAmcRate(const std::string& path, double frame_time);
+
+// The inverse of AsfAmcToMotion for the same ASF and options: the motion (of the
+// skeleton AsfAmcToMotion made from `asf`, perhaps edited or resampled) as AMC values of
+// the ASF's own bones, dofs and axes, so that the ASF is kept as it is. A rotation
+// outside a bone's dofs (an edit that moved a hinge off its axis) is projected onto
+// them. Returns false, and says why in `why`, when the skeleton is not that ASF's or a
+// bone's dofs cannot be solved for (an axis given twice).
+bool MotionToAmcOfAsf(const AsfSkeleton& asf, const Skeleton& skel, const Motion& motion,
+                      const AsfConvertOptions& opt, AmcMotion* amc, std::string* why = nullptr);
 // Skeleton + Motion -> ASF + AMC with the same world joint positions. A joint becomes
 // the bone from it to its children; children at other offsets get extra bones named
 // "<joint>_<child>". Needs exactly one root.

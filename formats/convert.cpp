@@ -69,6 +69,9 @@ struct LoadedMotion {
   Skeleton skel;
   Motion motion;
   double length_unit = 0;  // the ASF's multiplier when read from ASF/AMC
+  std::optional<AsfSkeleton> asf;  // read from ASF/AMC: the skeleton and the values as read
+  AmcMotion amc;
+  AsfConvertOptions read_with;     // how they became skel and motion
 };
 
 LoadedMotion LoadMotion(const std::string& in, const ConvertOptions& opt) {
@@ -90,6 +93,9 @@ LoadedMotion LoadMotion(const std::string& in, const ConvertOptions& opt) {
     ao.order = opt.order;
     AsfAmcToMotion(asf, amc, ao, &L.skel, &L.motion);
     L.length_unit = asf.length_unit;
+    L.asf = asf;
+    L.amc = std::move(amc);
+    L.read_with = ao;
   } else {
     throw UsageError(in + ": an ASF holds no motion; convert the AMC with --skeleton FILE.asf");
   }
@@ -232,7 +238,19 @@ std::string ConvertFile(const std::string& in, const std::string& out, const Con
       }
       AsfSkeleton asf;
       AmcMotion amc;
-      MotionToAsfAmc(L.skel, L.motion, ao, &asf, &amc);
+      // AMC to AMC in the same axes and units keeps the input's ASF (bones, dofs, axes,
+      // limits): the values as read, or the resampled motion solved for its dofs.
+      const bool same_frame = L.asf && !opt.order && opt.units.empty() && ao.up == opt.in_up;
+      if (same_frame && !opt.fps) {
+        asf = *L.asf;
+        amc = L.amc;
+      } else if (same_frame && MotionToAmcOfAsf(*L.asf, L.skel, L.motion, L.read_with, &amc)) {
+        asf = *L.asf;
+        amc.first_frame = L.amc.first_frame;
+      } else {
+        MotionToAsfAmc(L.skel, L.motion, ao, &asf, &amc);
+      }
+      WarnOfAmcRate(out, L.motion.frame_time);
       WriteAsf(asf_path, asf);
       WriteAmc(out, asf, amc, opt.precision > 0 ? opt.precision : 8);
       sum << "skeleton " << asf_path << ", ";

@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "core/fileio.h"
+#include "core/warn.h"
 #include "formats/asf_amc.h"
 #include "formats/bvh.h"
 
@@ -40,12 +41,13 @@ MotionFile ReadMotionFile(const std::string& path, const MotionFileOptions& opt)
     const std::string asf_path = opt.skeleton.empty() ? BesideAsf(path) : opt.skeleton;
     if (!std::filesystem::is_regular_file(asf_path))
       throw Error(path + ": an AMC motion needs its ASF skeleton (--skeleton FILE.asf, or " + BesideAsf(path) + ")");
-    const AsfSkeleton asf = ReadAsf(asf_path);
-    AmcMotion amc = ReadAmc(path, asf);
+    auto asf = std::make_shared<AsfSkeleton>(ReadAsf(asf_path));
+    AmcMotion amc = ReadAmc(path, *asf);
     amc.frame_time = 1.0 / opt.amc_fps;
     AsfConvertOptions c;
     c.up = opt.up;
-    AsfAmcToMotion(asf, amc, c, &out.skeleton, &out.motion);
+    AsfAmcToMotion(*asf, amc, c, &out.skeleton, &out.motion);
+    out.asf = std::move(asf);
   } else {
     throw UsageError(path + ": not a motion file (expected .bvh or .amc)");
   }
@@ -54,18 +56,23 @@ MotionFile ReadMotionFile(const std::string& path, const MotionFileOptions& opt)
 }
 
 void WriteMotionFile(const std::string& path, const Skeleton& skel, const Motion& motion,
-                     const MotionFileOptions& opt) {
+                     const MotionFileOptions& opt, const AsfSkeleton* keep) {
   const std::string ext = Extension(path);
   if (ext == "amc") {
     // The ASF goes beside the AMC; it must not replace the one the input was read with.
     const std::string asf_path = BesideAsf(path);
     if (!opt.skeleton.empty() && SamePath(asf_path, opt.skeleton))
       throw UsageError(path + ": its skeleton " + asf_path + " would replace the input's; write the AMC under another name");
+    WarnOfAmcRate(path, motion.frame_time);
     AsfConvertOptions c;
     c.up = opt.up;
     AsfSkeleton asf;
     AmcMotion amc;
-    MotionToAsfAmc(skel, motion, c, &asf, &amc);
+    if (keep && MotionToAmcOfAsf(*keep, skel, motion, c, &amc)) {
+      asf = *keep;
+    } else {
+      MotionToAsfAmc(skel, motion, c, &asf, &amc);
+    }
     WriteAsf(asf_path, asf);
     WriteAmc(path, asf, amc, 10);  // the digits of the BVH output below
     return;

@@ -90,7 +90,7 @@ Runner SetupFilter(CLI::App* app) {
       const auto opt = a->files.Options();
       edit::MotionFile m = edit::ReadMotionFile(a->in, opt);
       const edit::UnrollSummary s = edit::UnrollEuler(m.skeleton, &m.motion);
-      edit::WriteMotionFile(a->out, m.skeleton, m.motion, opt);
+      edit::WriteMotionFile(a->out, m.skeleton, m.motion, opt, m.asf.get());
       rep.Add("unroll", "joint values rewritten", s.values_changed, "count");
       rep.Add("unroll", "largest jump removed", Rad2Deg(s.largest_jump_removed), "deg");
       Finish(rep, a->out, a->files.report);
@@ -109,7 +109,7 @@ Runner SetupFilter(CLI::App* app) {
       const auto opt = a->files.Options();
       const edit::MotionFile m = edit::ReadMotionFile(a->in, opt);
       const Motion out = edit::FilterMotion(m.skeleton, m.motion, f);
-      edit::WriteMotionFile(a->out, m.skeleton, out, opt);
+      edit::WriteMotionFile(a->out, m.skeleton, out, opt, m.asf.get());
       rep.Add("filter", "frames", m.motion.num_frames, "count");
       rep.Add("filter", "channels", m.motion.num_channels, "count");
     }
@@ -151,7 +151,7 @@ Runner SetupResample(CLI::App* app) {
       const auto opt = a->files.Options();
       const edit::MotionFile m = edit::ReadMotionFile(a->in, opt);
       const Motion o = edit::ResampleMotionTo(m.skeleton, m.motion, a->fps, a->r);
-      edit::WriteMotionFile(a->out, m.skeleton, o, opt);
+      edit::WriteMotionFile(a->out, m.skeleton, o, opt, m.asf.get());
       rep.Add("resample", "frames in", m.motion.num_frames, "count");
       rep.Add("resample", "frames out", o.num_frames, "count");
     }
@@ -212,7 +212,7 @@ Runner SetupMsp(CLI::App* app) {
     Motion out = edit::MultiresolutionFilter(f.skeleton, f.motion, m, &s);
     // No gains: the identity by definition (CONTRACT.md), so the file's values pass as read.
     if (a->gains.empty() && m.dc_gain == 1.0) out = f.motion;
-    edit::WriteMotionFile(a->out, f.skeleton, out, opt);
+    edit::WriteMotionFile(a->out, f.skeleton, out, opt, f.asf.get());
     Report rep;
     rep.Add("msp", "bands", s.levels, "count");
     for (size_t k = 0; k < s.band_rms.size(); ++k)
@@ -293,7 +293,7 @@ Runner SetupWarp(CLI::App* app) {
     Validate(w, "warp");
     edit::WarpSummary s;
     const Motion out = edit::WarpMotion(f.skeleton, f.motion, w, &s);
-    edit::WriteMotionFile(a->out, f.skeleton, out, opt);
+    edit::WriteMotionFile(a->out, f.skeleton, out, opt, f.asf.get());
     Report rep;
     rep.Add("warp", "frames in", s.frames_in, "count");
     rep.Add("warp", "frames out", s.frames_out, "count");
@@ -346,7 +346,7 @@ Runner SetupBlend(CLI::App* app) {
     Validate(b, "blend");
     edit::BlendSummary s;
     const Motion out = edit::BlendMotions(A.skeleton, A.motion, B.motion, b, &s);
-    edit::WriteMotionFile(a->out, A.skeleton, out, opt);
+    edit::WriteMotionFile(a->out, A.skeleton, out, opt, A.asf.get());
     Report rep;
     rep.Add("blend", "window", s.window, "frames");
     rep.Add("blend", "frames out", s.frames_out, "count");

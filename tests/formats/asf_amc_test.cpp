@@ -7,6 +7,7 @@
 #include "core/error.h"
 #include "formats/asf_amc.h"
 #include "formats/bvh.h"
+#include "formats/convert.h"
 #include "test_util.h"
 
 namespace mocap {
@@ -16,6 +17,7 @@ constexpr double kExact = 1e-12;           // file units, doubles only
 constexpr double kConformance = 1e-3;      // file units: the requirement for CMU -> BVH
 constexpr double kThirdPartyAgree = 1e-4;  // file units: 01_01.bvh on legs and lower spine
 constexpr double kAsfPrinted = 1e-9;       // metres: ASF directions and lengths carry 10 digits
+constexpr double kResampledOnFrameRad = 1e-9;  // a value re-solved for its bone's dofs, 8 digits printed
 
 const char* kTiny =
     ":version 1.10\n:name tiny\n:units\n  mass 1.0\n  length 1\n  angle deg\n"
@@ -259,6 +261,40 @@ TEST(AsfAmc, BvhWithTranslatingJointsRoundTrips) {
       for (const auto& w : W2) best = std::min(best, (w.translation() - W1[j].translation()).norm());
       EXPECT_LE(best, kAsfPrinted) << f.skeleton.joints[j].name << " frame " << fr;
     }
+  }
+}
+
+// AMC to AMC keeps the input's skeleton: every bone's dofs, axis and limits, and every
+// value; resampled, the values land on the input's where the frames do, solved for the
+// bones' own dofs (the knee stays a hinge).
+TEST(AsfAmc, AmcToAmcKeepsTheAsfAndItsValues) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  testing::TempDir tmp("amc-to-amc");
+  const std::string asf_in = data + "/cmu/01.asf", amc_in = data + "/cmu/01_01.amc";
+  const AsfSkeleton asf = ReadAsf(asf_in);
+  const AmcMotion amc = ReadAmc(amc_in, asf);
+  ConvertOptions o;
+  o.skeleton = asf_in;
+  ConvertFile(amc_in, tmp / "same.amc", o);
+  o.fps = 60;
+  ConvertFile(amc_in, tmp / "half.amc", o);
+  for (const char* name : {"same", "half"}) {
+    SCOPED_TRACE(name);
+    const AsfSkeleton a2 = ReadAsf(tmp / (std::string(name) + ".asf"));
+    ASSERT_EQ(a2.bones.size(), asf.bones.size());
+    for (size_t i = 0; i < asf.bones.size(); ++i) {
+      EXPECT_EQ(a2.bones[i].dofs, asf.bones[i].dofs) << asf.bones[i].name;
+      EXPECT_LE((a2.bones[i].axis - asf.bones[i].axis).norm(), 1e-9) << asf.bones[i].name;
+      EXPECT_EQ(a2.bones[i].limits.size(), asf.bones[i].limits.size()) << asf.bones[i].name;
+    }
+    const AmcMotion m2 = ReadAmc(tmp / (std::string(name) + ".amc"), a2);
+    const int step = std::string(name) == "same" ? 1 : 2;
+    ASSERT_EQ(m2.num_frames, (amc.num_frames - 1) / step + 1);
+    double d = 0;
+    for (int f = 0; f < m2.num_frames; ++f)
+      for (int k = 0; k < amc.num_values; ++k)
+        d = std::max(d, std::abs(m2.frame(f)[k] - amc.frame(f * step)[k]));
+    EXPECT_LE(d, step == 1 ? 1e-12 : kResampledOnFrameRad) << "largest value difference";
   }
 }
 
