@@ -4,8 +4,12 @@
 // loss so that one wrong marker cannot drag a limb.
 #include "retarget/ik.h"
 
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "core/error.h"
 #include "reconstruct/label.h"
@@ -19,6 +23,11 @@ bool IKOptions::IsValid(std::string* e) const {
   if (max_iterations < 1) return *e = "max iterations must be >= 1", false;
   if (min_markers < 3) return *e = "min markers must be >= 3", false;
   if (!(outlier_distance > 0)) return *e = "outlier distance must be positive", false;
+  if (!(place_markers_outlier_share >= 0 && place_markers_outlier_share <= 1))
+    return *e = "marker placement outlier share must be in [0, 1]", false;
+  if (place_markers_rounds < 0) return *e = "marker placement rounds must be >= 0", false;
+  if (place_markers_frames < 1) return *e = "marker placement frames must be >= 1", false;
+  if (!(place_markers_prior_m > 0)) return *e = "marker placement prior must be positive", false;
   return true;
 }
 
@@ -172,19 +181,229 @@ Motion SolveIKAnalytic(const Skeleton& skel, const std::vector<MarkerBinding>& b
   return m;
 }
 
+// Per-take marker placement. Poses and the body's offsets are estimated in turn over
+// frames spread across the take. With the poses fixed, every marker's world position is
+// linear in its offset in its segment and in the lengths of the bones on its chain
+// (p = root + sum_a L_a R_parent(a) u_a + R_segment m, u_a the bone's direction in the
+// skeleton), so one small weighted linear least-squares problem gives them all: Cauchy
+// weights from the current residuals (a mislabelled stretch cannot drag a marker), and
+// weak priors to the marker set's offsets and the skeleton's lengths, which decide what
+// the poses leave unseen. Bone directions stay the skeleton's, so its rest pose keeps
+// its shape. With the offsets fixed, each frame is solved again from its pose.
+void PlaceMarkers(const MarkerTrajectories& mk, const IKOptions& o, const Motion& first, bool fit_bones,
+                  Skeleton* skel, std::vector<MarkerBinding>* bind, IKSummary* s) {
+  const int n = skel->num_channels(), J = skel->num_joints();
+  std::vector<int> usable;
+  for (int f = 0; f < mk.num_frames; ++f) {
+    int v = 0;
+    for (const MarkerBinding& b : *bind) v += mk.valid(f, b.column);
+    if (v >= o.min_markers) usable.push_back(f);
+  }
+  if (usable.empty()) return;
+  std::vector<int> frames;
+  const int want = std::min<int>(o.place_markers_frames, static_cast<int>(usable.size()));
+  for (int k = 0; k < want; ++k) frames.push_back(usable[static_cast<size_t>(k) * usable.size() / want]);
+  std::vector<std::vector<double>> pose(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) pose[i].assign(first.frame(frames[i]), first.frame(frames[i]) + n);
+  const size_t M = bind->size();
+  std::vector<Eigen::Vector3d> given(M);
+  for (size_t k = 0; k < M; ++k) given[k] = (*bind)[k].offset;
+  // Unknowns: the bones a marker's chain passes through (one length each), then three
+  // per marker.
+  const Skeleton original = *skel;
+  std::vector<int> bone_index(J, -1);
+  int nb = 0;
+  if (fit_bones) {
+    const KinematicModel m0(original);
+    std::vector<char> used(J, 0);
+    for (const MarkerBinding& b : *bind)
+      for (int a : m0.ChainJoints(b.joint))
+        if (original.joints[a].parent >= 0 && original.joints[a].offset.norm() > 1e-6) used[a] = 1;
+    for (int a = 0; a < J; ++a)
+      if (used[a]) bone_index[a] = nb++;
+  }
+  const int nz = nb + 3 * static_cast<int>(M);
+  const double s2 = o.robust_scale * o.robust_scale;
+  // A prior's deviation of place_markers_prior_m costs as much as one sample at the
+  // robust scale.
+  const double prior_w = s2 / (o.place_markers_prior_m * o.place_markers_prior_m);
+  FrameSolveOptions fo;
+  fo.robust_scale = o.robust_scale;
+  fo.max_iterations = o.max_iterations;
+  fo.use_limits = o.use_limits;
+  std::vector<PointTarget> targets;
+  PoseState st;
+  Eigen::MatrixXd H(nz, nz);
+  Eigen::VectorXd g(nz), z(nz);
+  double last_rms = std::numeric_limits<double>::infinity();
+  for (int round = 0; round < o.place_markers_rounds; ++round) {
+    const KinematicModel model(*skel);
+    H.setZero();
+    g.setZero();
+    for (size_t i = 0; i < frames.size(); ++i) {
+      model.Evaluate(pose[i].data(), &st);
+      for (size_t k = 0; k < M; ++k) {
+        const MarkerBinding& b = (*bind)[k];
+        if (!mk.valid(frames[i], b.column)) continue;
+        const Eigen::Vector3d y = mk.at(frames[i], b.column);
+        const Eigen::Vector3d r = model.Position(st, {b.joint, b.offset}) - y;
+        const double w = 1.0 / (1.0 + r.squaredNorm() / s2);
+        // Columns: bone lengths (world direction of each bone), then the marker's offset.
+        std::vector<std::pair<int, Eigen::Vector3d>> cols;
+        Eigen::Vector3d fixed = st.t[0];
+        for (int a : model.ChainJoints(b.joint)) {
+          if (original.joints[a].parent < 0) continue;
+          const Eigen::Vector3d u = st.R_parent[a] * original.joints[a].offset;  // per unit length scale
+          if (bone_index[a] >= 0) cols.push_back({bone_index[a], u});
+          else fixed += st.R_parent[a] * skel->joints[a].offset;
+        }
+        const Eigen::Vector3d rhs = y - fixed;
+        const int mc = nb + 3 * static_cast<int>(k);
+        const Eigen::Matrix3d& R = st.R[b.joint];
+        for (size_t c = 0; c < cols.size(); ++c) {
+          const int ic = cols[c].first;
+          g[ic] += w * cols[c].second.dot(rhs);
+          for (size_t d = 0; d < cols.size(); ++d) H(ic, cols[d].first) += w * cols[c].second.dot(cols[d].second);
+          const Eigen::RowVector3d ur = w * cols[c].second.transpose() * R;
+          H.block<1, 3>(ic, mc) += ur;
+          H.block<3, 1>(mc, ic) += ur.transpose();
+        }
+        H.block<3, 3>(mc, mc) += w * Eigen::Matrix3d::Identity();  // R^T R
+        g.segment<3>(mc) += w * R.transpose() * rhs;
+      }
+    }
+    for (int a = 0; a < J; ++a)
+      if (bone_index[a] >= 0) {
+        const double l2 = original.joints[a].offset.squaredNorm();
+        H(bone_index[a], bone_index[a]) += prior_w * l2;
+        g[bone_index[a]] += prior_w * l2;  // towards a scale of 1
+      }
+    for (size_t k = 0; k < M; ++k) {
+      const int mc = nb + 3 * static_cast<int>(k);
+      H.block<3, 3>(mc, mc) += prior_w * Eigen::Matrix3d::Identity();
+      g.segment<3>(mc) += prior_w * given[k];
+    }
+    z = H.ldlt().solve(g);
+    if (!z.allFinite()) break;
+    for (int a = 0; a < J; ++a)
+      if (bone_index[a] >= 0) skel->joints[a].offset = std::max(z[bone_index[a]], 0.5) * original.joints[a].offset;
+    for (size_t k = 0; k < M; ++k) (*bind)[k].offset = z.segment<3>(nb + 3 * static_cast<int>(k));
+    // What the poses cannot see: a segment turned one way and its markers the other
+    // (about its bone where the bone's direction is held, wholly at the end of a chain).
+    // Each such segment's markers are turned back to lie as close to the marker set's as
+    // they can, and the re-solve below turns the segment to match, so the placement
+    // settles where the prior has it instead of where the first pass left it.
+    for (int j = 0; j < J; ++j) {
+      if (original.joints[j].parent < 0) continue;
+      int rotations = 0;
+      for (Channel c : original.joints[j].channels) rotations += IsRotation(c);
+      if (rotations < 3) continue;
+      std::vector<int> held;  // child bones whose direction is held
+      for (int c : original.Children(j))
+        if (fit_bones ? bone_index[c] >= 0 : !original.joints[c].end_site) held.push_back(c);
+      if (held.size() > 1) continue;
+      std::vector<size_t> mine;
+      for (size_t k = 0; k < M; ++k)
+        if ((*bind)[k].joint == j) mine.push_back(k);
+      if (mine.empty()) continue;
+      Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+      if (held.size() == 1) {
+        const Eigen::Vector3d a = original.joints[held[0]].offset.normalized();
+        double sn = 0, cs = 0;
+        for (size_t k : mine) {
+          const Eigen::Vector3d p = (*bind)[k].offset - a * a.dot((*bind)[k].offset);
+          const Eigen::Vector3d q = given[k] - a * a.dot(given[k]);
+          sn += a.dot(p.cross(q));
+          cs += p.dot(q);
+        }
+        R = Eigen::AngleAxisd(std::atan2(sn, cs), a).toRotationMatrix();
+      } else if (mine.size() >= 2) {
+        Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+        for (size_t k : mine) C += given[k] * (*bind)[k].offset.transpose();
+        Eigen::JacobiSVD<Eigen::Matrix3d> svd(C, Eigen::ComputeFullU | Eigen::ComputeFullV);
+        Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+        D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+        R = svd.matrixU() * D * svd.matrixV().transpose();
+      }
+      for (size_t k : mine) (*bind)[k].offset = R * (*bind)[k].offset;
+    }
+    const KinematicModel next(*skel);
+    FrameSolver solver(next);
+    double sq_round = 0;
+    long count_round = 0;
+    for (size_t i = 0; i < frames.size(); ++i) {
+      targets.clear();
+      for (const MarkerBinding& b : *bind)
+        if (mk.valid(frames[i], b.column)) targets.push_back({{b.joint, b.offset}, mk.at(frames[i], b.column), 1.0});
+      solver.Solve(targets, nullptr, fo, pose[i].data());
+      for (double d : solver.distances()) sq_round += d * d;
+      count_round += static_cast<long>(targets.size());
+    }
+    // Converged: a round that lowers the residual by less than a percent.
+    const double rms = count_round ? std::sqrt(sq_round / count_round) : 0;
+    s->place_markers_rounds = round + 1;
+    if (rms > 0.99 * last_rms) break;
+    last_rms = rms;
+  }
+  double sq = 0, largest = 0;
+  for (size_t k = 0; k < M; ++k) {
+    const double d = ((*bind)[k].offset - given[k]).norm();
+    sq += d * d;
+    largest = std::max(largest, d);
+  }
+  s->marker_shift_rms_m = M ? std::sqrt(sq / M) : 0;
+  s->marker_shift_max_m = largest;
+}
+
 }  // namespace
 
 Motion SolveIK(const Skeleton& skel, const MarkerSet& ms, const MarkerTrajectories& mk,
                const IKOptions& o, IKSummary* summary,
-               const std::function<void(long, long)>& progress) {
+               const std::function<void(long, long)>& progress, Skeleton* fitted) {
   std::string err;
   if (!o.IsValid(&err)) throw UsageError("ik: " + err);
   const std::vector<MarkerBinding> bind = BindMarkers(skel, ms, mk);
   if (bind.size() < static_cast<size_t>(o.min_markers))
     throw Error("ik: only " + std::to_string(bind.size()) +
                 " of the marker set's markers are in the trajectories (labels do not match?)");
-  if (o.solver == IKSolver::kCeres) return internal::SolveIKCeres(skel, bind, mk, o, summary, progress);
-  return SolveIKAnalytic(skel, bind, mk, o, summary, progress);
+  auto pass = [&](const Skeleton& sk, const std::vector<MarkerBinding>& b, IKSummary* s,
+                  const std::function<void(long, long)>& p) {
+    return o.solver == IKSolver::kCeres ? internal::SolveIKCeres(sk, b, mk, o, s, p)
+                                        : SolveIKAnalytic(sk, b, mk, o, s, p);
+  };
+  if (fitted) *fitted = skel;
+  IKSummary s;
+  Motion m = pass(skel, bind, &s, progress);
+  s.first_pass_rms_residual_m = s.rms_residual_m;
+  s.first_pass_outlier_samples = s.outlier_samples;
+  const double samples = s.mean_markers * (s.frames - s.skipped_frames);
+  if (o.place_markers_rounds > 0 && samples > 0 && s.outlier_samples > o.place_markers_outlier_share * samples) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<MarkerBinding> placed = bind;
+    Skeleton body = skel;
+    IKSummary shift;
+    PlaceMarkers(mk, o, m, fitted != nullptr, &body, &placed, &shift);
+    IKSummary s2;
+    Motion m2 = pass(body, placed, &s2, {});
+    const double extra = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (s2.rms_residual_m < s.rms_residual_m) {
+      s2.markers_placed = true;
+      s2.bones_fitted = fitted != nullptr;
+      s2.first_pass_rms_residual_m = s.rms_residual_m;
+      s2.first_pass_outlier_samples = s.outlier_samples;
+      s2.marker_shift_rms_m = shift.marker_shift_rms_m;
+      s2.marker_shift_max_m = shift.marker_shift_max_m;
+      s2.place_markers_rounds = shift.place_markers_rounds;
+      s2.seconds = s.seconds + extra;
+      s = s2;
+      m = std::move(m2);
+      if (fitted) *fitted = body;
+    } else {
+      s.seconds += extra;
+    }
+  }
+  if (summary) *summary = s;
+  return m;
 }
 
 }  // namespace mocap

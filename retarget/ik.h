@@ -30,6 +30,16 @@ struct IKOptions {
   bool use_limits = true;       // keep channels within the skeleton's joint limits (where set)
   bool predict = true;          // warm start from a constant-velocity prediction, not the last pose
   double outlier_distance = 0.03;  // metres: a solved marker this far off counts as an outlier
+  // Per-take marker placement: when the first pass leaves more than this share of the
+  // samples beyond outlier_distance (the marker set is not where this subject wears its
+  // markers), every marker's offset in its segment is re-estimated from the solved poses
+  // of up to place_markers_frames frames spread over the take, alternating with
+  // re-solving those frames place_markers_rounds times, and the take is solved again
+  // (kept if it fits better). 0 rounds: never.
+  double place_markers_outlier_share = 0.05;
+  int place_markers_rounds = 30;
+  int place_markers_frames = 120;
+  double place_markers_prior_m = 0.05;  // how far the offsets move freely from the marker set's
   bool IsValid(std::string* error) const;
 };
 
@@ -42,11 +52,24 @@ struct IKSummary {
   double mean_markers = 0;          // markers used per frame
   double mean_iterations = 0;       // solver iterations per solved frame
   double seconds = 0;
+  // Per-take marker placement (IKOptions::place_markers_*): whether it ran, the first
+  // pass's figures, and how far the markers moved (RMS and largest).
+  bool markers_placed = false;
+  bool bones_fitted = false;        // ... with the bone lengths (SolveIK's `fitted`)
+  double first_pass_rms_residual_m = 0;
+  long first_pass_outlier_samples = 0;
+  double marker_shift_rms_m = 0;
+  double marker_shift_max_m = 0;
+  int place_markers_rounds = 0;     // rounds it took (it stops when a round gains under 1 %)
 };
 
+// `fitted`, when given, lets the per-take marker placement fit the bone lengths too
+// (along the skeleton's bone directions): it receives the skeleton the motion is for,
+// `skel` itself when the placement did not run or changed nothing. Without it the
+// skeleton is kept and only the markers are placed.
 Motion SolveIK(const Skeleton& skel, const MarkerSet& ms, const MarkerTrajectories& markers,
                const IKOptions& opt, IKSummary* summary,
-               const std::function<void(long, long)>& progress = {});
+               const std::function<void(long, long)>& progress = {}, Skeleton* fitted = nullptr);
 
 // Pairs the marker set with the trajectories: for each marker set entry that has both a
 // trajectory column and a segment in the skeleton, its column, joint and offset.

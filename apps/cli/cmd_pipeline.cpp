@@ -438,7 +438,12 @@ Runner SetupSolve(CLI::App* app) {
     Progress p("solving", m.num_frames);
     Motion motion;
     try {
-      motion = SolveIK(sk, ms, m, a->o, &s, [&](long d, long) { p.Update(d); });
+      // Without a calibrated subject a poor first fit places the markers on this take's
+      // body and fits the bone lengths (along the skeleton's bone directions); the
+      // motion is written with that skeleton.
+      Skeleton fitted;
+      motion = SolveIK(sk, ms, m, a->o, &s, [&](long d, long) { p.Update(d); }, a->calibrate.empty() ? &fitted : nullptr);
+      if (s.bones_fitted) sk = fitted;
     } catch (const UsageError&) {
       throw;
     } catch (const Error& e) {
@@ -466,6 +471,14 @@ Runner SetupSolve(CLI::App* app) {
     rep.Add("solve", "marker residual RMS, outliers left out", 1000 * s.inlier_rms_residual_m, "mm");
     rep.Add("solve", "outlier marker samples", static_cast<double>(s.outlier_samples), "count");
     rep.Add("solve", "iterations per frame", s.mean_iterations, "count");
+    if (s.markers_placed) {
+      rep.Add("solve", "first pass marker residual RMS", 1000 * s.first_pass_rms_residual_m, "mm");
+      rep.Add("solve", "first pass outlier marker samples", static_cast<double>(s.first_pass_outlier_samples), "count");
+      rep.Add("solve", "markers placed on the take, shift RMS", 1000 * s.marker_shift_rms_m, "mm");
+      rep.Add("solve", "markers placed on the take, largest shift", 1000 * s.marker_shift_max_m, "mm");
+      rep.Add("solve", "bone lengths fitted to the take", s.bones_fitted ? 1.0 : 0.0, "count");
+      rep.Add("solve", "marker placement rounds", s.place_markers_rounds, "count");
+    }
     rep.Add("solve", "speed", s.seconds > 0 ? s.frames / s.seconds : 0, "fps");
     if (a->lock_feet) {
       FootLockSummary fs;
