@@ -12,6 +12,7 @@ endif()
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d aruco)
 find_package(Ceres 2 REQUIRED)
 find_package(TBB QUIET)
+find_package(ZLIB REQUIRED)  # CRC-32 of PNG chunks, checked before a frame is decoded
 find_package(PkgConfig REQUIRED)
 
 # OpenCV as an imported interface target with SYSTEM includes.

@@ -6,25 +6,75 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <cstring>
+#include <string_view>
+
+#include <zlib.h>
 
 #include "core/error.h"
 #include "core/fileio.h"
 
 namespace mocap {
 
+namespace {
+
+uint32_t BigEndian32(const unsigned char* p) {
+  return uint32_t(p[0]) << 24 | uint32_t(p[1]) << 16 | uint32_t(p[2]) << 8 | p[3];
+}
+
+// Walks a PNG's chunks and checks each one's length and CRC before the decoder sees the
+// file, so that a truncated or damaged frame is an error at its byte (the decoder would
+// print its own complaint and say only that it failed), and an image whose header
+// claims more pixels than the decoder allows is refused by its size.
+void CheckPng(std::string_view b, const std::string& path) {
+  constexpr size_t kSignature = 8;
+  size_t at = kSignature;
+  bool header = false;
+  while (true) {
+    if (at + 8 > b.size())
+      throw Error(AtByte(path, static_cast<long long>(at)) + "PNG cut short: the file ends before its IEND chunk");
+    const auto* p = reinterpret_cast<const unsigned char*>(b.data() + at);
+    const uint32_t len = BigEndian32(p);
+    const std::string type(b.substr(at + 4, 4));
+    if (len > 0x7fffffffu) throw Error(AtByte(path, static_cast<long long>(at)) + "PNG chunk length out of range");
+    if (size_t(len) + 12 > b.size() - at)
+      throw Error(AtByte(path, static_cast<long long>(at)) + "PNG chunk '" + type + "' cut short: it needs " +
+                  std::to_string(len + 12) + " bytes, the file holds " + std::to_string(b.size() - at) + " more");
+    const uLong crc = crc32(crc32(0L, Z_NULL, 0), p + 4, uInt(len + 4));
+    if (crc != BigEndian32(p + 8 + len))
+      throw Error(AtByte(path, static_cast<long long>(at)) + "PNG chunk '" + type + "' fails its checksum (damaged)");
+    if (!header) {
+      if (type != "IHDR" || len < 8) throw Error(AtByte(path, static_cast<long long>(at)) + "PNG does not start with its IHDR chunk");
+      const uint64_t w = BigEndian32(p + 8), h = BigEndian32(p + 12);
+      if (w == 0 || h == 0 || w * h > (uint64_t(1) << 30))
+        throw Error(AtByte(path, static_cast<long long>(at + 8)) + "PNG of " + std::to_string(w) + "x" +
+                    std::to_string(h) + " pixels: empty or over the 2^30 pixels a frame may have");
+      header = true;
+    }
+    if (type == "IEND") return;
+    at += size_t(len) + 12;
+  }
+}
+
+}  // namespace
+
 Image ReadImage(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw Error(path + ": is a folder, not an image");
+  if (!std::filesystem::exists(path, ec)) throw Error(path + ": image not found");
+  return DecodeImage(ReadFile(path), path);
+}
+
+Image DecodeImage(std::string_view bytes, const std::string& path) {
+  if (bytes.size() >= 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0) CheckPng(bytes, path);
   cv::Mat m;
   try {
-    m = cv::imread(path, cv::IMREAD_UNCHANGED);
+    if (bytes.size() > size_t(1) << 31) throw Error(path + ": image file over 2 GB");
+    const cv::Mat raw(1, int(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
+    if (!bytes.empty()) m = cv::imdecode(raw, cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
-    throw Error(path + ": cannot decode image: " + e.what());
+    throw Error(path + ": cannot decode image: " + e.err);  // the message without OpenCV's source place
   }
-  if (m.empty()) {
-    std::error_code ec;
-    if (std::filesystem::is_directory(path, ec)) throw Error(path + ": is a folder, not an image");
-    if (!std::filesystem::exists(path, ec)) throw Error(path + ": image not found");
-    throw Error(path + ": cannot read image (not a PNG, PGM or JPEG file, or damaged)");
-  }
+  if (m.empty()) throw Error(path + ": cannot read image (not a PNG, PGM or JPEG file, or damaged)");
   if (m.channels() == 3) cv::cvtColor(m, m, cv::COLOR_BGR2GRAY);
   else if (m.channels() == 4) cv::cvtColor(m, m, cv::COLOR_BGRA2GRAY);
   if (m.depth() != CV_8U && m.depth() != CV_16U)

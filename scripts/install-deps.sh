@@ -7,7 +7,7 @@ PACKAGES=(
   build-essential cmake ninja-build ccache pkg-config git
   libeigen3-dev libopencv-dev libopencv-contrib-dev libceres-dev libapriltag-dev
   libaravis-dev libusb-1.0-0-dev libv4l-dev aravis-tools
-  libcli11-dev nlohmann-json3-dev libtbb-dev libpng-dev
+  libcli11-dev nlohmann-json3-dev libtbb-dev libpng-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev iproute2
   libcpp-httplib-dev nodejs chromium chromium-driver

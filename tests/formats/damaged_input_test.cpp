@@ -9,6 +9,7 @@
 #include <vector>
 
 #include <sys/stat.h>
+#include <zlib.h>
 
 #include "core/error.h"
 #include "core/fileio.h"
@@ -18,6 +19,7 @@
 #include "formats/bvh.h"
 #include "formats/c3d.h"
 #include "formats/convert.h"
+#include "formats/image_io.h"
 #include "formats/markers_csv.h"
 #include "formats/markerset_json.h"
 #include "formats/rig_json.h"
@@ -381,6 +383,35 @@ TEST(AtomicWrite, ThroughALinkTheTargetIsReplacedAndTheModeKept) {
   EXPECT_EQ(st.st_mode & 0777, 0640u);
   for (const auto& e : std::filesystem::directory_iterator(tmp.str()))
     EXPECT_EQ(e.path().string().find(".tmp"), std::string::npos) << e.path();
+}
+
+// A truncated or damaged PNG frame is an error at its byte, before the decoder sees it;
+// a header claiming an absurd size is refused by that size.
+TEST(DamagedPng, CutShortDamagedAndOversizedFramesAreErrorsAtTheirByte) {
+  testing::TempDir tmp("png");
+  Image img(64, 48, 8);
+  for (size_t i = 0; i < img.data.size(); ++i) img.data[i] = uint8_t(i * 7);
+  WriteImage(tmp / "ok.png", img);
+  EXPECT_EQ(ReadImage(tmp / "ok.png").data, img.data);
+  const std::string good = ReadFile(tmp / "ok.png");
+  // IHDR (8 + 25 bytes) is followed by the image data chunk at byte 33.
+  WriteFileAtomic(tmp / "short.png", good.substr(0, good.size() - 20));
+  EXPECT_NE(ErrorOf([&] { ReadImage(tmp / "short.png"); }).find("cut short"), std::string::npos);
+  std::string bad = good;
+  bad[45] = char(bad[45] ^ 0x55);  // inside the IDAT chunk's data
+  WriteFileAtomic(tmp / "bad.png", bad);
+  const std::string e = ErrorOf([&] { ReadImage(tmp / "bad.png"); });
+  EXPECT_NE(e.find("bad.png: byte 33: PNG chunk 'IDAT' fails its checksum"), std::string::npos) << e;
+  // 100000 x 100000 pixels, with a valid checksum.
+  std::string huge = good.substr(0, 33);
+  for (int k : {16, 20}) {
+    huge[k] = 0, huge[k + 1] = 0x01, huge[k + 2] = char(0x86), huge[k + 3] = char(0xa0);
+  }
+  const uLong crc = crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(huge.data() + 12), 17);
+  for (int k = 0; k < 4; ++k) huge[29 + k] = char((crc >> (24 - 8 * k)) & 0xff);
+  WriteFileAtomic(tmp / "huge.png", huge + good.substr(33));
+  EXPECT_NE(ErrorOf([&] { ReadImage(tmp / "huge.png"); }).find("100000x100000 pixels"), std::string::npos)
+      << ErrorOf([&] { ReadImage(tmp / "huge.png"); });
 }
 
 }  // namespace
