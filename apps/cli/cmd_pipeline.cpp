@@ -199,6 +199,22 @@ Runner SetupDetect(CLI::App* app) {
   };
 }
 
+// A camera with detections of which none made a 3D point is named: its calibration
+// (rig.json) is most likely not the one the session was taken with. Cameras beyond the
+// 32 the samples' camera masks hold are not judged.
+void WarnCamerasOutsideTheResult(const Detections& det, const MarkerTrajectories& m, const SessionInfo& info,
+                                 const std::string& rig_path) {
+  for (int c = 0; c < det.num_cameras && c < 32; ++c) {
+    size_t seen = 0;
+    for (const auto& f : det.frames) seen += f[size_t(c)].size();
+    if (seen < 20) continue;
+    const bool used = std::any_of(m.cameras.begin(), m.cameras.end(), [&](uint32_t mask) { return (mask >> c) & 1u; });
+    if (!used)
+      Warn("camera '" + info.cameras[size_t(c)] + "': none of its " + std::to_string(seen) +
+           " detections is in a reconstructed marker; is its calibration in " + rig_path + " the session's?");
+  }
+}
+
 // The marker set and skeleton a take is labelled and solved with.
 void LoadBody(const std::string& markerset, const std::string& skeleton, MarkerSet* ms, Skeleton* sk) {
   *ms = BuiltinMarkerSet();
@@ -298,6 +314,7 @@ Runner SetupReconstruct(CLI::App* app) {
     Progress p("reconstructing", info.frame_count);
     const MarkerTrajectories m = Reconstruct(rig, det, info.fps, ms, sk, a->o, &s, [&](long d, long) { p.Update(d); });
     p.Done();
+    WarnCamerasOutsideTheResult(det, m, info, rig_path);
     if (s.label.labelled_tracks + s.label.relabelled_tracks == 0 && !ms.markers.empty() && s.tracks > 0)
       std::cerr << "warning: " << a->session << ": no trajectory matched the marker set '" << ms.name
                 << "' (its T-pose fit found " << FormatNumber(std::round(100 * s.label.fit_fraction)) << "% of "

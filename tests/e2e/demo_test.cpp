@@ -201,6 +201,15 @@ TEST(Cli, BadSessionsWarnOrFailClearly) {
   EXPECT_EQ(e.status, 1);
   EXPECT_NE(e.err.find("rig7.json: no camera 'cam7'"), std::string::npos) << e.err;
   EXPECT_FALSE(fs::exists(dir / "m7.c3d"));
+  // A rig whose camera is not the session's (its principal point far off): a result,
+  // and the camera named.
+  rf = ReadRigJson((fs::path(s) / "rig.json").string());
+  rf.rig.cameras[2].intrinsics.cx = -5000;
+  WriteRigJson(dir / "rigoff.json", rf.rig);
+  const CliRun w = Cli("reconstruct " + s + " --rig " + dir / "rigoff.json" + " --out " + dir / "moff.c3d");
+  ASSERT_EQ(w.status, 0) << w.err;
+  EXPECT_NE(w.err.find("camera 'cam2': none of its"), std::string::npos) << w.err;
+  EXPECT_EQ(r.err.find("none of its"), std::string::npos) << r.err;
   // A frame of another size than its camera's: an error naming the frame, no output.
   fs::remove(fs::path(s) / "detections.csv");
   WriteImage(FramePath(s, "cam4", 3, "png"), Image(640, 512, 8));
