@@ -137,13 +137,7 @@ Runner SetupEval(CLI::App* app) {
     if (!a->motion.empty()) {
       RequireFile(a->motion, "motion file");
       const BvhFile b = ReadBvh(a->motion);
-      try {
-        EvaluateMotion(truth, b.skeleton, b.motion, &rep);
-      } catch (const UsageError&) {
-        throw;
-      } catch (const Error& e) {
-        throw Error(a->motion + ": " + e.what());
-      }
+      NamingFile(a->motion, [&] { EvaluateMotion(truth, b.skeleton, b.motion, &rep); });
       any = true;
     }
     if (!any) throw UsageError("eval: nothing to evaluate (give --markers, --motion or detections)");

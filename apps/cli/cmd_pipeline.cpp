@@ -424,13 +424,7 @@ Runner SetupSolve(CLI::App* app) {
       const MarkerTrajectories rom = ReadSubjectMarkers(a->calibrate, ms, a->subject_name);
       SubjectSummary ss;
       Subject subj;
-      try {
-        subj = CalibrateSubject(sk, ms, rom, a->subject, &ss);
-      } catch (const UsageError&) {
-        throw;
-      } catch (const Error& e) {
-        throw Error(a->calibrate + ": " + e.what());
-      }
+      NamingFile(a->calibrate, [&] { subj = CalibrateSubject(sk, ms, rom, a->subject, &ss); });
       sk = subj.skeleton;
       ms = subj.markerset;
       rep.Add("calibrate", "template scale", ss.template_scale, "ratio");
@@ -454,18 +448,14 @@ Runner SetupSolve(CLI::App* app) {
     IKSummary s;
     Progress p("solving", m.num_frames);
     Motion motion;
-    try {
+    NamingFile(a->in, [&] {
       // Without a calibrated subject a poor first fit places the markers on this take's
       // body and fits the bone lengths (along the skeleton's bone directions); the
       // motion is written with that skeleton.
       Skeleton fitted;
       motion = SolveIK(sk, ms, m, a->o, &s, [&](long d, long) { p.Update(d); }, a->calibrate.empty() ? &fitted : nullptr);
       if (s.bones_fitted) sk = fitted;
-    } catch (const UsageError&) {
-      throw;
-    } catch (const Error& e) {
-      throw Error(a->in + ": " + e.what());
-    }
+    });
     p.Done();
     if (s.frames > 0 && s.skipped_frames == s.frames)
       throw Error(a->in + ": no frame has enough of the marker set's markers to solve (all " +

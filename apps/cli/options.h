@@ -68,6 +68,18 @@ inline void RequireNotAnInput(const std::string& out, const std::vector<std::str
     for (const std::string& in : inputs)
       if (!in.empty() && SamePath(o, in)) throw UsageError(o + ": the output would replace the input " + in);
 }
+// Runs F; an Error it throws (other than a usage error) comes back with FILE in front,
+// so that its one line names the input the work was on.
+template <typename F>
+void NamingFile(const std::string& file, F&& f) {
+  try {
+    f();
+  } catch (const UsageError&) {
+    throw;
+  } catch (const Error& e) {
+    throw Error(file + ": " + e.what());
+  }
+}
 inline std::string FormatNumber(double v) {
   std::ostringstream o;
   o << v;
