@@ -452,7 +452,7 @@ namespace {
 
 // The offset of the first whole chunk header (or skipped span) at or after `from` whose
 // chunk fits in the file, or -1 when there is none.
-int64_t NextChunk(int fd, int64_t from, int64_t size, size_t ncam) {
+int64_t NextChunk(int fd, int64_t from, int64_t size) {
   constexpr size_t kBlock = size_t(1) << 20;
   const uint8_t magic[4] = {'M', 'F', 'S', '1'};
   std::vector<uint8_t> buf(kBlock + 3);
@@ -468,7 +468,6 @@ int64_t NextChunk(int fd, int64_t from, int64_t size, size_t ncam) {
       bool skip = false;
       if (q + int64_t(kHeaderSize) > size || !PreadAll(fd, h, kHeaderSize, q)) return -1;
       if (!DecodeHeader(h, &e, &crc, &skip).empty()) continue;
-      if (!skip && size_t(e.meta.camera) >= ncam) continue;
       if (q + int64_t(kHeaderSize) + e.payload_size > size) continue;
       return q;
     }
@@ -491,6 +490,7 @@ RecoverSummary RecoverStore(const std::string& session_dir) {
   RecoverSummary s;
   std::vector<uint8_t> index;
   std::vector<uint8_t> payload;
+  std::vector<std::pair<int64_t, int64_t>> spans;  // damaged spans to mark: offset, length
   int64_t pos = 0;
   while (pos < size) {
     uint8_t h[kHeaderSize];
@@ -516,14 +516,19 @@ RecoverSummary RecoverStore(const std::string& session_dir) {
         pos += span;
         continue;
       }
-      if (size_t(e.meta.camera) >= ncam) {
-        why = "camera index beyond store.json";
-      } else {
-        payload.resize(size_t(e.payload_size));
-        if (!PreadAll(fd, payload.data(), payload.size(), pos + int64_t(kHeaderSize)) ||
-            Crc32c(payload.data(), payload.size()) != crc)
-          why = "frame data checksum mismatch (camera " + std::to_string(e.meta.camera) +
-                ", frame " + std::to_string(e.meta.frame) + ")";
+      payload.resize(size_t(e.payload_size));
+      if (!PreadAll(fd, payload.data(), payload.size(), pos + int64_t(kHeaderSize)) ||
+          Crc32c(payload.data(), payload.size()) != crc) {
+        why = "frame data checksum mismatch (camera " + std::to_string(e.meta.camera) +
+              ", frame " + std::to_string(e.meta.frame) + ")";
+      } else if (size_t(e.meta.camera) >= ncam) {
+        // A whole frame of a camera store.json does not list: store.json is what is
+        // damaged, and nothing is touched.
+        ::close(fd);
+        throw Error(AtByte(dp, pos) + "a whole frame of camera index " + std::to_string(e.meta.camera) + ", but " +
+                    (fs::path(dir) / "store.json").string() + " lists " + std::to_string(ncam) +
+                    " camera(s): store.json is damaged; restore its camera list (session.json's cameras in "
+                    "recording order) and recover again. Nothing was changed.");
       }
     }
     if (why.empty()) {
@@ -539,22 +544,27 @@ RecoverSummary RecoverStore(const std::string& session_dir) {
     // Damage. A whole header gives the chunk's length; otherwise the next whole chunk
     // is searched for. Without one, this is the tail and is cut; with one, the span is
     // marked skipped (one 96-byte write) and the chunks after it are kept.
-    const int64_t next = span > 0 ? pos + span : NextChunk(fd, pos + int64_t(kHeaderSize), size, ncam);
+    const int64_t next = span > 0 ? pos + span : NextChunk(fd, pos + int64_t(kHeaderSize), size);
     if (next < 0) {
       s.stopped_because = AtByte(dp, pos) + why;
       break;
     }
-    uint8_t skip_header[kHeaderSize];
-    EncodeSkip(skip_header, next - pos);
-    if (::pwrite(fd, skip_header, kHeaderSize, pos) != ssize_t(kHeaderSize)) {
-      const std::string msg = Errno(AtByte(dp, pos) + "cannot mark the damaged span");
-      ::close(fd);
-      throw Error(msg);
-    }
+    spans.push_back({pos, next - pos});
     s.skipped.push_back(AtByte(dp, pos) + why + ": " + std::to_string(next - pos) + " bytes skipped");
     ++s.chunks_skipped;
     s.bytes_skipped += next - pos;
     pos = next;
+  }
+  // Only now, the whole file judged, is anything written: each skipped span's header,
+  // then the new end.
+  for (const auto& [at, length] : spans) {
+    uint8_t skip_header[kHeaderSize];
+    EncodeSkip(skip_header, length);
+    if (::pwrite(fd, skip_header, kHeaderSize, at) != ssize_t(kHeaderSize)) {
+      const std::string msg = Errno(AtByte(dp, at) + "cannot mark the damaged span");
+      ::close(fd);
+      throw Error(msg);
+    }
   }
   s.bytes_kept = pos;
   s.bytes_dropped = size - pos;

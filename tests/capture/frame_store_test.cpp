@@ -12,6 +12,7 @@
 #include <random>
 
 #include "capture/crc32c.h"
+#include "core/fileio.h"
 #include "capture/recorder.h"
 #include "capture/session_frames.h"
 #include "core/warn.h"
@@ -198,6 +199,32 @@ TEST(FrameStore, DamagedPayloadIsReportedWithItsOffset) {
   EXPECT_EQ(again.chunks_kept, 2);
   EXPECT_EQ(again.chunks_skipped, 1);
   EXPECT_TRUE(again.skipped.empty());
+}
+
+// A store.json that lost a camera: its whole frames are not damage. Recovery refuses,
+// changes nothing, and recovers everything once store.json is right again.
+TEST(FrameStore, ADamagedStoreJsonIsRefusedAndNothingIsChanged) {
+  TempDir d("store-json");
+  {
+    FrameStoreWriter w(d.str(), {"a", "b"});
+    for (int f = 0; f < 3; ++f)
+      for (int c = 0; c < 2; ++c) w.Append(Meta(c, f), Pattern(20, 10, 8, c, f));
+  }
+  const fs::path dir = fs::path(d.str()) / "store";
+  const std::string data_before = ReadFile((dir / "frames.mfs").string());
+  const std::string good_json = ReadFile((dir / "store.json").string());
+  WriteFileAtomic((dir / "store.json").string(), R"({"format": "mocap-framestore/1", "cameras": ["a"]})");
+  try {
+    RecoverStore(d.str());
+    FAIL() << "recovered with a camera missing from store.json";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("store.json is damaged"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(ReadFile((dir / "frames.mfs").string()), data_before);
+  WriteFileAtomic((dir / "store.json").string(), good_json);
+  const RecoverSummary s = RecoverStore(d.str());
+  EXPECT_EQ(s.chunks_kept, 6);
+  EXPECT_EQ(s.chunks_skipped, 0);
 }
 
 // A damaged chunk header hides the chunk's length: recovery finds the next whole chunk
