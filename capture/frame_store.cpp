@@ -151,7 +151,7 @@ std::string StoreDir(const std::string& session) { return (fs::path(session) / "
 std::vector<std::string> ReadCameras(const std::string& dir) {
   const std::string path = (fs::path(dir) / "store.json").string();
   const nlohmann::json j = ParseJsonText(ReadFile(path), path);
-  if (!j.is_object() || j.value("format", "") != "mocap-framestore/1")
+  if (!j.is_object() || StringOr(j, "format") != "mocap-framestore/1")
     throw Error(path + ": 'format' must be \"mocap-framestore/1\"");
   if (!j.contains("cameras") || !j["cameras"].is_array())
     throw Error(path + ": 'cameras' must be an array of names");

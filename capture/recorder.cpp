@@ -16,6 +16,7 @@
 #include "core/error.h"
 #include "formats/image_io.h"
 #include "formats/session.h"
+#include "formats/json_text.h"
 
 namespace mocap::capture {
 
@@ -585,7 +586,7 @@ RecoverReport RecoverSession(const std::string& dir) {
   SessionInfo info = ReadSessionInfo(dir);
   RecoverReport rep;
   auto cap = info.extra.find("capture");
-  if (cap != info.extra.end() && cap->is_object()) rep.previous_state = cap->value("state", "");
+  if (cap != info.extra.end() && cap->is_object()) rep.previous_state = StringOr(*cap, "state");
   rep.store = RecoverStore(dir);
   FrameStoreReader store(dir);
   rep.frame_count = store.frame_count();
@@ -618,7 +619,7 @@ RecoverReport RecoverSession(const std::string& dir) {
   if (c.contains("cameras") && c["cameras"].is_array()) {
     for (auto& cj : c["cameras"]) {
       for (size_t i = 0; i < info.cameras.size(); ++i) {
-        if (cj.value("name", "") != info.cameras[i]) continue;
+        if (StringOr(cj, "name") != info.cameras[i]) continue;
         cj["frames_written"] = rep.frames_per_camera[i];
         cj["missing"] = int64_t(info.frame_count) - rep.frames_per_camera[i];
       }

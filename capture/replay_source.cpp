@@ -6,6 +6,7 @@
 
 #include "capture/session_frames.h"
 #include "core/error.h"
+#include "formats/json_text.h"
 
 namespace mocap::capture {
 
@@ -27,7 +28,7 @@ class ReplaySource : public CameraSource {
     auto cap = frames_.info().extra.find("capture");
     if (cap != frames_.info().extra.end() && cap->contains("cameras")) {
       for (const auto& c : (*cap)["cameras"])
-        if (c.value("name", "") == camera) info_.serial = c.value("serial", "");
+        if (StringOr(c, "name") == camera) info_.serial = StringOr(c, "serial");
     }
   }
   CameraInfo info() const override { return info_; }

@@ -6,6 +6,7 @@
 #include "core/error.h"
 #include "core/warn.h"
 #include "formats/image_io.h"
+#include "formats/json_text.h"
 
 namespace mocap::capture {
 
@@ -27,7 +28,7 @@ SessionFrames::SessionFrames(const std::string& dir) : dir_(dir) {
     // Damage the reader stops at is reported, unless the recording may still be going.
     const auto cap = info_.extra.find("capture");
     const bool recording = cap != info_.extra.end() && cap->is_object() &&
-                           cap->value("state", "") == "recording";
+                           StringOr(*cap, "state") == "recording";
     const int64_t unread = store_->file_bytes() - store_->valid_bytes();
     if (unread > 0 && !recording)
       Warn((fs::path(dir) / "store" / "frames.mfs").string() + ": the " + std::to_string(unread) +

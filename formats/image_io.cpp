@@ -5,6 +5,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <cctype>
 #include <cstring>
 #include <string_view>
 
@@ -65,7 +66,15 @@ Image ReadImage(const std::string& path) {
 }
 
 Image DecodeImage(std::string_view bytes, const std::string& path) {
-  if (bytes.size() >= 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0) CheckPng(bytes, path);
+  // Only the decoders of the formats frames come in see the bytes: given anything else,
+  // OpenCV would try every decoder it has, and some (DICOM) abort on malformed input.
+  const bool png = bytes.size() >= 8 && bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0;
+  const bool pnm = bytes.size() >= 3 && bytes[0] == 'P' && bytes[1] >= '1' && bytes[1] <= '6' &&
+                   std::isspace(static_cast<unsigned char>(bytes[2]));
+  const bool jpeg = bytes.size() >= 3 && static_cast<unsigned char>(bytes[0]) == 0xff &&
+                    static_cast<unsigned char>(bytes[1]) == 0xd8 && static_cast<unsigned char>(bytes[2]) == 0xff;
+  if (!png && !pnm && !jpeg) throw Error(path + ": not a PNG, PGM or JPEG file");
+  if (png) CheckPng(bytes, path);
   cv::Mat m;
   try {
     if (bytes.size() > size_t(1) << 31) throw Error(path + ": image file over 2 GB");

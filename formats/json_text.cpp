@@ -46,4 +46,8 @@ json ParseJsonText(std::string_view text, const std::string& path, const std::st
   return j;
 }
 
+void ThrowJsonTypeError(const std::string& path, const nlohmann::json::exception& e) {
+  throw Error(path + ": " + ShortJsonMessage(e.what()));
+}
+
 }  // namespace mocap

@@ -13,8 +13,17 @@ namespace mocap {
 
 using nlohmann::json;
 
+namespace {
+MarkerSet MarkerSetFromJson(const json& j, const std::string& path);
+}  // namespace
+
 MarkerSet ParseMarkerSetJson(const std::string& text, const std::string& path) {
   const json j = ParseJsonText(text, path);
+  return ReadingJson(path, [&] { return MarkerSetFromJson(j, path); });
+}
+
+namespace {
+MarkerSet MarkerSetFromJson(const json& j, const std::string& path) {
   if (!j.is_object() || j.value("format", "") != "mocap-markerset/1")
     throw Error(path + ": not a marker set (format \"mocap-markerset/1\" expected)");
   MarkerSet ms;
@@ -45,6 +54,7 @@ MarkerSet ParseMarkerSetJson(const std::string& text, const std::string& path) {
   if (ms.markers.empty()) throw Error(path + ": the marker set has no markers");
   return ms;
 }
+}  // namespace
 
 MarkerSet ReadMarkerSetJson(const std::string& path) { return ParseMarkerSetJson(ReadFile(path), path); }
 

@@ -20,10 +20,19 @@ namespace mocap {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
+namespace {
+SessionInfo SessionInfoFromJson(const json& j, const std::string& path);
+}  // namespace
+
 SessionInfo ReadSessionInfo(const std::string& dir) {
   const std::string path = (fs::path(dir) / "session.json").string();
   if (!fs::is_directory(dir)) throw Error(dir + ": not a session directory");
   const json j = ParseJsonText(ReadFile(path), path);
+  return ReadingJson(path, [&] { return SessionInfoFromJson(j, path); });
+}
+
+namespace {
+SessionInfo SessionInfoFromJson(const json& j, const std::string& path) {
   if (!j.is_object()) throw Error(path + ": not a JSON object");
   if (j.value("format", "") != "mocap-session/1")
     throw Error(path + ": 'format' must be \"mocap-session/1\"");
@@ -54,6 +63,7 @@ SessionInfo ReadSessionInfo(const std::string& dir) {
       s.extra[it.key()] = it.value();
   return s;
 }
+}  // namespace
 
 void WriteSessionInfo(const std::string& dir, const SessionInfo& s) {
   json j = json::object();

@@ -6,6 +6,7 @@
 #include "apps/cli/options.h"
 #include "capture/recorder.h"
 #include "capture/session_frames.h"
+#include "formats/json_text.h"
 
 namespace mocap::cli {
 namespace {
@@ -67,7 +68,7 @@ Runner SetupSessionInfo(CLI::App* app) {
                 frames.cameras().size(), frames.info().fps, layout);
     auto cap = frames.info().extra.find("capture");
     if (cap != frames.info().extra.end())
-      std::printf("  recording state: %s\n", cap->value("state", "?").c_str());
+      std::printf("  recording state: %s\n", StringOr(*cap, "state", "?").c_str());
     for (size_t c = 0; c < frames.cameras().size(); ++c) {
       int have = 0;
       for (int f = 0; f < frames.frame_count(); ++f) have += frames.Has(int(c), f);

@@ -26,6 +26,7 @@
 #include "formats/image_io.h"
 #include "formats/rig_json.h"
 #include "formats/trc.h"
+#include "formats/json_text.h"
 
 #ifdef MOCAP_HAVE_HTTPLIB
 #include <httplib.h>
@@ -233,7 +234,7 @@ void ViewerScene::OpenOne(const std::string& path, const std::vector<std::string
     } catch (const json::exception& ex) {
       throw Error(path + ": not valid JSON (" + ex.what() + ")");
     }
-    const std::string format = j.is_object() ? j.value("format", "") : "";
+    const std::string format = StringOr(j, "format");
     if (format == "mocap-session/1") return AddSession(fs::path(path).parent_path().string());
     if (format == "mocap-rig/1" || (j.is_object() && j.contains("cameras")))
       return AddRig(path, ReadRigJson(path).rig);

@@ -414,5 +414,19 @@ TEST(DamagedPng, CutShortDamagedAndOversizedFramesAreErrorsAtTheirByte) {
       << ErrorOf([&] { ReadImage(tmp / "huge.png"); });
 }
 
+// Found by fuzzing: bytes that are no frame format reached a decoder that aborts (DICOM),
+// and a marker set's segment given as an array escaped as a JSON library error.
+TEST(DamagedPng, BytesOfNoFrameFormatAreRefusedBeforeAnyDecoder) {
+  const std::string dicomish = std::string("\x89PNG\r\0\0\0", 8) + std::string(120, '\0') + "DICM";
+  EXPECT_NE(ErrorOf([&] { DecodeImage(dicomish, "x.png"); }).find("x.png: not a PNG, PGM or JPEG file"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] { DecodeImage(std::string(132, '\0') + "DICM", "y.png"); }).find("not a PNG"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              ParseMarkerSetJson(R"({"format":"mocap-markerset/1","markers":[{"name":"A","segment":[0,1]}]})", "m.json");
+            }).find("m.json: "),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] { ParseMarkerSetJson(R"({"format":5})", "n.json"); }).find("n.json: "), std::string::npos);
+}
+
 }  // namespace
 }  // namespace mocap
