@@ -55,8 +55,19 @@ Runner SetupDemo(CLI::App* app) {
     o.synth.performance.seed = seed;
     o.synth.render.seed = seed;
     Validate(o, "demo");
-    if (!a->report.empty()) RequireOutput(a->report);
-    if (!o.report_html.empty()) RequireOutput(o.report_html);
+    if (o.out_dir.empty()) throw UsageError("--out must name a folder");
+    // The reports must not land on what the demo writes: its session, markers and motion.
+    const fs::path out(o.out_dir);
+    for (const std::string* r : {&a->report, &o.report_html}) {
+      if (r->empty()) continue;
+      RequireOutput(*r);
+      for (const char* own : {"markers.c3d", "motion.bvh"})
+        if (SamePath(*r, (out / own).string()))
+          throw UsageError(*r + ": the report would replace the demo's own " + (out / own).string());
+      RequireOutputOutsideSession(*r, (out / "session").string(), false);
+    }
+    if (!a->report.empty() && SamePath(a->report, o.report_html))
+      throw UsageError(a->report + ": --report and --report-html name the same file");
     std::cerr << "mocap demo: " << a->rig << ", " << o.synth.performance.kind << ", " << a->seconds
               << " s, into " << o.out_dir << "\n";
     std::string last;

@@ -84,7 +84,12 @@ int main(int argc, char** argv) {
     CLI::App* parent = c->group.empty() ? &app : group_app(c->group);
     CLI::App* sub = parent->add_subcommand(c->name, c->help);
     auto r = std::make_shared<Runner>(c->setup(sub));
-    sub->final_callback([r, &runner] { runner = *r; });
+    sub->final_callback([r, sub, &runner] {
+      runner = [r, sub] {
+        mocap::cli::CheckReportsReplaceNothing(*sub);
+        return (*r)();
+      };
+    });
   }
   mocap::RemoveTempFilesOnSignal();
   try {

@@ -28,6 +28,8 @@ inline void RequireOutput(const std::string& p) {
   const auto parent = std::filesystem::path(p).parent_path();
   if (!parent.empty() && !std::filesystem::is_directory(parent))
     throw Error(p + ": output folder " + parent.string() + " does not exist");
+  std::error_code ec;
+  if (std::filesystem::is_directory(p, ec)) throw Error(p + ": is a folder; give a file name to write");
 }
 // An output must not replace one of the command's inputs (editing a motion file in place
 // is allowed where a command says so; a session's own files never are).
@@ -78,6 +80,28 @@ void NamingFile(const std::string& file, F&& f) {
     throw;
   } catch (const Error& e) {
     throw Error(file + ": " + e.what());
+  }
+}
+// Every command's --report and --report-html: never one of the command's other paths
+// (an input, --out, --path, a session folder's own files). Run before each command.
+inline void CheckReportsReplaceNothing(const CLI::App& app) {
+  std::vector<std::pair<std::string, std::string>> values;  // option name, value
+  for (const CLI::Option* o : app.get_options()) {
+    if (o->count() == 0) continue;
+    for (const std::string& v : o->results())
+      if (!v.empty()) values.push_back({o->get_name(), v});
+  }
+  for (const auto& [rname, report] : values) {
+    if (rname != "--report" && rname != "--report-html") continue;
+    for (const auto& [name, v] : values) {
+      if (name == rname) continue;
+      if (SamePath(report, v)) throw UsageError(report + ": the " + rname.substr(2) + " would replace " + v + " (" + name + ")");
+      std::error_code ec;
+      // A session the command reads, or the one it writes with --out.
+      if (std::filesystem::is_regular_file(std::filesystem::path(v) / "session.json", ec) || name == "--out")
+        RequireOutputOutsideSession(report, v, false);
+    }
+    RequireOutput(report);
   }
 }
 inline std::string FormatNumber(double v) {

@@ -108,6 +108,21 @@ TEST(Cli, OutputsNeverReplaceInputs) {
   EXPECT_EQ(r.status, 2) << r.out;
   EXPECT_EQ(ReadFile(tmp / "a.bvh"), kTinyBvh);
   EXPECT_EQ(ReadFile(tmp / "b.bvh"), kTinyBvh);
+  // No command's report replaces its output, another input, or a session's own files.
+  r = RunCli("edit filter " + tmp / "a.bvh --out " + tmp / "f.bvh --report " + tmp / "f.bvh");
+  EXPECT_EQ(r.status, 2) << r.out;
+  r = RunCli("retarget " + tmp / "a.bvh --skeleton " + tmp / "b.bvh --out " + tmp / "r.bvh --report " + tmp / "r.bvh");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "r.bvh"));
+  r = RunCli("capture record --cameras synth:0 --synth-rig ring:1:64x48 --seconds 0.05 --out " + tmp / "rec" +
+             " --report " + tmp / "rec/session.json");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "rec"));
+  std::filesystem::create_directory(tmp / "dir");
+  r = RunCli("edit filter " + tmp / "a.bvh --out " + tmp / "f.bvh --report " + tmp / "dir");
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.out.find("is a folder"), std::string::npos) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "f.bvh"));
 }
 
 TEST(Cli, OrderNamesTheFileAxesAndRatesAreChecked) {
