@@ -44,6 +44,7 @@ Runner SetupPerformance(CLI::App* app, const std::string& kind) {
   app->add_option("--seed", a->seed, "random seed")->capture_default_str();
   AddRenderOptions(app, &a->o.render, &a->o.frame_ext, &a->no_frames, &a->o.threads);
   return [a] {
+    RequireNewSessionFolder(a->out);
     synth::SynthSessionOptions o = a->o;
     o.rig = synth::ParseRigSpec(a->rig);
     o.performance.seed = a->seed;
@@ -86,6 +87,7 @@ Runner SetupRecorded(CLI::App* app) {
   app->add_option("--seed", a->seed, "random seed of the sensor noise")->capture_default_str();
   AddRenderOptions(app, &a->o.render, &a->o.frame_ext, &a->no_frames, &a->o.threads);
   return [a] {
+    RequireNewSessionFolder(a->out);
     synth::RecordedSessionOptions o = a->o;
     o.rig = synth::ParseRigSpec(a->rig);
     o.render.seed = a->seed;

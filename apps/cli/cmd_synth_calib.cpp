@@ -38,6 +38,7 @@ Runner SetupWand(CLI::App* app) {
   app->add_option("--spurious", a->opt.spurious_per_frame, "mean extra blobs per camera and frame");
   app->add_option("--seed", a->opt.seed, "random seed");
   return [a] {
+    RequireNewSessionFolder(a->out);
     a->opt.spacings = calib::WandSpec::Parse(a->wand).spacings;
     Validate(a->opt, "synth wand");
     const Rig rig = synth::MakeStudioRig(synth::ParseRigSpec(a->rig));
@@ -68,6 +69,7 @@ Runner SetupLFrame(CLI::App* app) {
   app->add_option("--noise", a->opt.noise_px, "centroid noise per axis, pixels");
   app->add_option("--seed", a->opt.seed, "random seed");
   return [a] {
+    RequireNewSessionFolder(a->out);
     Validate(a->opt, "synth lframe");
     const Rig truth = synth::MakeStudioRig(synth::ParseRigSpec(a->rig));
     const calib::LFrameLayout layout = calib::LFrameLayout::Parse(a->lframe);
@@ -122,6 +124,13 @@ Rig BoardRig(const std::string& spec) {
   }
   Rig rig = ReadRigJson(spec).rig;
   if (rig.cameras.empty()) throw Error(spec + ": no cameras");
+  // The names become folders under frames/, and the frames are rendered in memory.
+  for (const Camera& c : rig.cameras) {
+    if (const std::string why = CameraNameProblem(c.name); !why.empty()) throw Error(spec + ": " + why);
+    if (double(c.intrinsics.width) * c.intrinsics.height > double(1 << 26))
+      throw Error(spec + ": camera '" + c.name + "' is " + std::to_string(c.intrinsics.width) + "x" +
+                  std::to_string(c.intrinsics.height) + ", over the 64 megapixels a rendered view may have");
+  }
   if (rig.cameras.size() > 1)
     for (const Camera& c : rig.cameras)
       if (!c.has_pose)
@@ -151,6 +160,7 @@ Runner SetupBoard(CLI::App* app) {
   app->add_option("--seed", a->views.seed, "random seed");
   app->add_option("--threads", a->threads, "rendering threads (0: one per core)");
   return [a] {
+    RequireNewSessionFolder(a->out);
     const calib::TargetSpec spec = calib::TargetSpec::Parse(a->target);
     Validate(a->views, "synth board");
     Validate(a->render, "synth board");

@@ -115,6 +115,20 @@ inline void RequireOutputFolder(const std::string& p) {
     throw Error(p + ": output folder is a file");
   if (!std::filesystem::exists(p)) RequireOutput(p);
 }
+// A session folder a command creates: new, or empty. Writing into one that holds files
+// would leave the old session's frames, store or detections beside the new ones, and
+// they would be read as the new session's.
+inline void RequireNewSessionFolder(const std::string& out) {
+  namespace fs = std::filesystem;
+  if (out.empty()) throw UsageError("--out must name a folder");
+  std::error_code ec;
+  if (fs::exists(out, ec) && !fs::is_directory(out, ec)) throw Error(out + ": exists and is not a folder");
+  if (fs::is_directory(out, ec) && !fs::is_empty(out, ec)) {
+    const std::string first = fs::directory_iterator(out)->path().filename().string();
+    throw Error(out + ": the folder already holds files (" + first +
+                ", ...); a session is written into a new or empty folder");
+  }
+}
 // A name made safe as a file name inside an output folder (a camera named "../x" or
 // "a/b" must not write elsewhere): anything but letters, digits, '-', '_' and '.'
 // becomes '_', and a leading '.' too.

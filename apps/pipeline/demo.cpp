@@ -102,6 +102,20 @@ DemoResult RunDemo(const DemoOptions& o, const StageProgress& progress) {
   r.markers_path = (fs::path(o.out_dir) / "markers.c3d").string();
   r.motion_path = (fs::path(o.out_dir) / "motion.bvh").string();
 
+  // A previous demo's session in the same folder is replaced whole (its frames, say,
+  // must not outlive it); any other folder there is left alone.
+  if (fs::exists(r.session_dir)) {
+    bool ours = false;
+    try {
+      const SessionInfo old = ReadSessionInfo(r.session_dir);
+      ours = old.extra.contains("synthetic") && fs::is_directory(fs::path(r.session_dir) / "truth");
+    } catch (const Error&) {
+    }
+    if (!ours)
+      throw Error(r.session_dir + ": exists and is not a session an earlier demo wrote; choose another --out");
+    fs::remove_all(r.session_dir);
+  }
+
   // 1. Synthesize the session and its truth.
   auto t0 = Clock::now();
   synth::SynthSessionOptions so = o.synth;

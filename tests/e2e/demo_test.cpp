@@ -352,5 +352,26 @@ TEST(Cli, ReconstructWithACalibratedSubject) {
   EXPECT_NE(missing.err.find("no-such.bvh"), std::string::npos) << missing.err;
 }
 
+// A session is synthesized into a new or empty folder only: into one that holds an older
+// session, the old frames or detections would be read as the new session's. A rig.json's
+// camera names become folders and must be folder names.
+TEST(Cli, SynthWritesOnlyIntoANewFolder) {
+  testing::TempDir dir("cli-synth-new");
+  const std::string s = dir / "take";
+  ASSERT_EQ(Cli("synth walk --out " + s + " --seconds 0.05 --rig studio-1 --no-frames").status, 0);
+  const std::string before = ReadFile(fs::path(s) / "session.json");
+  const CliRun again = Cli("synth wand --out " + s + " --frames 10");
+  EXPECT_EQ(again.status, 1);
+  EXPECT_NE(again.err.find("already holds files"), std::string::npos) << again.err;
+  EXPECT_EQ(ReadFile(fs::path(s) / "session.json"), before);
+  EXPECT_EQ(Cli("synth walk --out \"\" --seconds 0.05").status, 2);
+  RigFile rf = ReadRigJson((fs::path(s) / "rig.json").string());
+  rf.rig.cameras[0].name = "../escape";
+  WriteRigJson(dir / "named.json", rf.rig);
+  const CliRun b = Cli("synth board --rig " + dir / "named.json" + " --target chessboard:9x6:0.05 --views 1 --out " + dir / "b");
+  EXPECT_EQ(b.status, 1) << b.err;
+  EXPECT_FALSE(fs::exists(dir / "escape"));
+}
+
 }  // namespace
 }  // namespace mocap
