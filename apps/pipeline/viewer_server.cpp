@@ -298,10 +298,11 @@ void ViewerScene::AddSession(const std::string& dir) {
   it.name = fs::path(dir).filename().string();
   if (it.name.empty()) it.name = fs::path(dir).parent_path().filename().string();
   const SessionInfo info = ReadSessionInfo(dir);
+  it.frames = std::make_shared<const capture::SessionFrames>(dir);
   json j = {{"fps", info.fps},
             {"frame_count", info.frame_count},
             {"cameras", info.cameras},
-            {"has_frames", SessionHasFrames(dir, info)}};
+            {"has_frames", it.frames->layout() != capture::FrameLayout::kNone}};
   const fs::path rig_path = fs::path(dir) / "rig.json";
   if (fs::exists(rig_path)) {
     it.rig = ReadRigJson(rig_path.string()).rig;
@@ -394,7 +395,7 @@ json ViewerScene::CameraViewJson(int item, int camera, int frame) const {
   }
   j["width"] = cam ? cam->intrinsics.width : 0;
   j["height"] = cam ? cam->intrinsics.height : 0;
-  j["has_image"] = !FindFrame(s.path, name, frame).empty();
+  j["has_image"] = s.frames && s.frames->Has(camera, frame);
   json det = json::array();
   if (s.detections && frame < s.detections->num_frames())
     for (const Centroid& c : s.detections->frames[frame][camera]) det.push_back({Round2(c.x), Round2(c.y)});
@@ -422,9 +423,9 @@ bool ViewerScene::FrameImage8(int item, int camera, int frame, Image* out) const
   const ViewerItem& s = SessionItem(item);
   const SessionInfo& info = *s.session;
   if (camera < 0 || camera >= static_cast<int>(info.cameras.size())) return false;
-  const std::string p = FindFrame(s.path, info.cameras[camera], frame);
-  if (p.empty()) return false;
-  Image img = ReadImage(p);
+  if (!s.frames || !s.frames->Has(camera, frame)) return false;
+  Image img = s.frames->Read(camera, frame);
+  if (img.empty()) return false;
   if (img.bits == 16) {
     // Stretch to the frame's own peak: IR frames rarely use the top bits.
     uint16_t peak = 1;

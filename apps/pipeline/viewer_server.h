@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "capture/session_frames.h"
 #include "core/detections.h"
 #include "core/image.h"
 #include "core/markers.h"
@@ -61,6 +62,7 @@ struct ViewerItem {
   std::optional<Rig> rig;                     // a session's rig (its rig.json) or a rig file
   std::optional<SessionInfo> session;
   std::optional<Detections> detections;
+  std::shared_ptr<const capture::SessionFrames> frames;  // a session's frames: files or frame store
 };
 
 class ViewerScene {

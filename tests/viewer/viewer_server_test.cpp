@@ -8,6 +8,7 @@
 
 #include "apps/pipeline/html_report.h"
 #include "apps/pipeline/viewer_server.h"
+#include "capture/frame_store.h"
 #include "core/error.h"
 #include "core/fileio.h"
 #include "data-synth/session_synth.h"
@@ -416,6 +417,29 @@ TEST(ViewerScene, CameraViewServesTheStoredFrame) {
   }
   Image none;
   EXPECT_FALSE(s.FrameImage8(item, 0, 10000, &none));
+  // The same frames in a recorder's frame store, without PNG files: the same images.
+  const fs::path st = TempDir("store-frames");
+  WriteSessionInfo(st.string(), ReadSessionInfo(d.string()));
+  {
+    const SessionInfo info = ReadSessionInfo(d.string());
+    capture::FrameStoreWriter w(st.string(), info.cameras);
+    for (int f = 0; f < info.frame_count; ++f)
+      for (int c = 0; c < int(info.cameras.size()); ++c) {
+        capture::FrameMeta m;
+        m.camera = c;
+        m.frame = f;
+        w.Append(m, ReadImage(FramePath(d.string(), info.cameras[size_t(c)], f)));
+      }
+  }
+  ViewerScene v;
+  v.Open({st.string()});
+  ASSERT_EQ(v.items().size(), 1u);
+  EXPECT_TRUE(v.items()[0].json["has_frames"].get<bool>());
+  Image a, b;
+  ASSERT_TRUE(v.FrameImage8(0, 5, 3, &a));
+  ASSERT_TRUE(s.FrameImage8(item, 5, 3, &b));
+  EXPECT_EQ(a.data, b.data);
+  fs::remove_all(st);
   fs::remove_all(d);
 }
 
