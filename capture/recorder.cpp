@@ -96,6 +96,9 @@ bool RecordOptions::IsValid(std::string* error) const {
   };
   if (!(fps > 0 && fps <= 10000)) return fail("fps must be in (0, 10000]");
   if (!(seconds > 0 && seconds * fps <= 1e8)) return fail("seconds must be positive (at most 1e8 frames)");
+  if (std::lround(seconds * fps) < 1)
+    return fail("seconds x fps rounds to no frame (at least one frame period: " + std::to_string(1 / fps) + " s)");
+  if (queue_bytes < (size_t(1) << 20)) return fail("the frame queue needs at least 1 MB (--queue-mb)");
   if (!(stall_timeout_s > 0)) return fail("stall timeout must be positive");
   if (!(store.sync_interval_s >= 0 && store.sync_interval_s < 1e6))
     return fail("sync interval must be 0 (never) or a positive number of seconds");
@@ -106,6 +109,11 @@ bool RecordOptions::IsValid(std::string* error) const {
   if (queue_frames < 1) return fail("queue must hold at least one frame");
   if (live_threads < 1 || live_threads > 64) return fail("live threads must be 1..64");
   if (!store_frames && !live) return fail("recording without frames needs a live consumer");
+  for (size_t i = 0; i < names.size(); ++i) {
+    if (const std::string why = CameraNameProblem(names[i]); !why.empty()) return fail(why);
+    for (size_t j = 0; j < i; ++j)
+      if (names[j] == names[i]) return fail("camera name '" + names[i] + "' given twice");
+  }
   return true;
 }
 

@@ -188,13 +188,14 @@ Runner SetupRecord(CLI::App* app) {
       if (o.region.size() != 4) throw UsageError("--roi is x,y,width,height");
     }
     o.names = SplitList(a->names);
+    if (!(a->queue_mb >= 1 && a->queue_mb <= 1e6)) throw UsageError("--queue-mb must be from 1 to 1e6");
     o.queue_bytes = size_t(a->queue_mb * 1048576.0);
     if (!a->live && (a->no_frames || !a->rig.empty() || !a->lo.osc.empty() || !a->live_out.empty()))
       throw UsageError("--rig, --osc, --no-frames and --live-out go with --live");
     if (a->live && a->rig.empty()) throw UsageError("--live needs --rig RIG.json");
     if (a->live) Validate(a->lo, "capture record --live");
     o.store_frames = !a->no_frames;
-    if (!a->live) Validate(o, "capture record");
+    if (!a->live) Validate(o, "capture record");  // with --live, once its consumer is set
 
     std::vector<std::string> ids;
     if (a->cameras == "all") {
@@ -213,7 +214,13 @@ Runner SetupRecord(CLI::App* app) {
     } else {
       ids = SplitList(a->cameras);
       if (ids.empty()) throw UsageError("--cameras: give 'all' or camera ids");
+      for (size_t i = 0; i < ids.size(); ++i)
+        for (size_t k = 0; k < i; ++k)
+          if (ids[k] == ids[i]) throw UsageError("--cameras: '" + ids[i] + "' is given twice");
     }
+    if (!o.names.empty() && o.names.size() != ids.size())
+      throw UsageError("--names gives " + std::to_string(o.names.size()) + " names for " +
+                       std::to_string(ids.size()) + " cameras");
     OpenOptions oo;
     oo.synth_rig = a->synth_rig;
     oo.synth_seed = a->synth_seed;

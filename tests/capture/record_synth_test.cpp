@@ -269,6 +269,17 @@ TEST(RecordSynth, RefusesAnExistingSessionAndBadOptions) {
   o.store.sync_interval_s = -1;
   EXPECT_THROW(Record(d / "other", again, o), UsageError);
   o.store.sync_interval_s = 1;
+  // Too short for one frame, a queue of no memory, a name given twice.
+  o.seconds = 0.004;
+  EXPECT_THROW(Record(d / "other", again, o), UsageError);
+  o.seconds = 0.05;
+  o.queue_bytes = 0;
+  EXPECT_THROW(Record(d / "other", again, o), UsageError);
+  o.queue_bytes = size_t(64) << 20;
+  o.names = {"a", "a"};
+  EXPECT_THROW(Record(d / "other", again, o), UsageError);
+  o.names.clear();
+  EXPECT_FALSE(fs::exists(d / "other"));
   // A region the camera refuses: an error, and no session folder left behind.
   o.region = {2000, 0, 10, 10};
   EXPECT_THROW(Record(d / "roi", again, o), Error);
