@@ -166,7 +166,7 @@ DemoResult RunDemo(const DemoOptions& o, const StageProgress& progress) {
   rep.Add("fill", "gaps filled", rs.fill.gaps_filled, "count");
   rep.Add("fill", "gaps left open", rs.fill.left_open, "count");
   EvaluateMotion(truth, truth.skeleton, motion, &rep);
-  rep.Add("solve", "marker residual RMS", 1000 * is.rms_residual_m, "mm");
+  rep.Add("solve", "marker residual RMS", is.frames > is.skipped_frames ? 1000 * is.rms_residual_m : NAN, "mm");
   const double frames = truth.motion.num_frames, cams = truth.rig.size();
   rep.Add("time", "synthesize (truth, files)", synth_s, "s");
   rep.Add("time", "render (CPU)", render_s, "s");

@@ -51,7 +51,7 @@ void EvaluateDetections(const synth::SynthTruth& t, const Detections& det, const
       }
     }
   rep->Add("detect", "centroid error RMS", matched ? std::sqrt(sq / matched) : NAN, "px", "< 0.1");
-  rep->Add("detect", "centroid error max", maxe, "px");
+  rep->Add("detect", "centroid error max", matched ? maxe : NAN, "px");
   rep->Add("detect", "visible markers detected", visible ? 100.0 * matched / visible : NAN, "%", "> 99");
   rep->Add("detect", "false detections", static_cast<double>(false_det), "count");
   rep->Add("detect", "detections", static_cast<double>(total_det), "count");
@@ -115,7 +115,7 @@ void EvaluateMarkers(const synth::SynthTruth& t, const MarkerTrajectories& m, co
     }
   }
   rep->Add("reconstruct", "3D error RMS", n3d ? 1000 * std::sqrt(sq / n3d) : NAN, "mm", "< 1");
-  rep->Add("reconstruct", "3D error max", 1000 * maxe, "mm");
+  rep->Add("reconstruct", "3D error max", n3d ? 1000 * maxe : NAN, "mm");
   rep->Add("reconstruct", "samples seen by 2+ cameras reconstructed", seen2 ? 100.0 * recon / seen2 : NAN,
            "%", ">= 95");
   rep->Add("label", "labelled samples correct", labelled ? 100.0 * correct / labelled : NAN, "%", "> 99");
