@@ -55,6 +55,10 @@ void ReleaseTemp(int slot) {
 void RemoveTempsAndDie(int sig) {
   for (int i = 0; i < kTempSlots; ++i)
     if (g_temp_used[i].load() == 1) ::unlink(g_temp_path[i]);
+  // Said on the way out (write(2) is safe in a handler): the files written whole so far
+  // stay, the one being written does not.
+  static const char kMsg[] = "\nerror: interrupted; files written whole so far are kept, none half-written\n";
+  [[maybe_unused]] const ssize_t n = ::write(2, kMsg, sizeof(kMsg) - 1);
   std::signal(sig, SIG_DFL);
   std::raise(sig);
 }
