@@ -22,6 +22,14 @@ uint32_t BigEndian32(const unsigned char* p) {
   return uint32_t(p[0]) << 24 | uint32_t(p[1]) << 16 | uint32_t(p[2]) << 8 | p[3];
 }
 
+constexpr uint64_t kMaxPixels = uint64_t(1) << 28;  // 268 megapixels
+
+void CheckPixels(uint64_t w, uint64_t h, const std::string& kind, const std::string& path, size_t at) {
+  if (w == 0 || h == 0 || w * h > kMaxPixels)
+    throw Error(AtByte(path, static_cast<long long>(at)) + kind + " of " + std::to_string(w) + "x" +
+                std::to_string(h) + " pixels: empty or over the 2^28 pixels an image may have");
+}
+
 // Walks a PNG's chunks and checks each one's length and CRC before the decoder sees the
 // file, so that a truncated or damaged frame is an error at its byte (the decoder would
 // print its own complaint and say only that it failed), and an image whose header
@@ -45,14 +53,70 @@ void CheckPng(std::string_view b, const std::string& path) {
       throw Error(AtByte(path, static_cast<long long>(at)) + "PNG chunk '" + type + "' fails its checksum (damaged)");
     if (!header) {
       if (type != "IHDR" || len < 8) throw Error(AtByte(path, static_cast<long long>(at)) + "PNG does not start with its IHDR chunk");
-      const uint64_t w = BigEndian32(p + 8), h = BigEndian32(p + 12);
-      if (w == 0 || h == 0 || w * h > (uint64_t(1) << 30))
-        throw Error(AtByte(path, static_cast<long long>(at + 8)) + "PNG of " + std::to_string(w) + "x" +
-                    std::to_string(h) + " pixels: empty or over the 2^30 pixels a frame may have");
+      CheckPixels(BigEndian32(p + 8), BigEndian32(p + 12), "PNG", path, at + 8);
       header = true;
     }
     if (type == "IEND") return;
     at += size_t(len) + 12;
+  }
+}
+
+// A PNM header (P1..P6: magic, width, height, maxval but for bitmaps, comments) and
+// whether the file can hold the pixels it announces: the decoder would allocate them
+// first (a 20-byte file announcing a gigapixel).
+void CheckPnm(std::string_view b, const std::string& path) {
+  const int kind = b[1] - '0';
+  size_t at = 2;
+  const auto number = [&](const char* what) {
+    while (at < b.size()) {
+      if (b[at] == '#') {
+        while (at < b.size() && b[at] != '\n') ++at;
+      } else if (std::isspace(static_cast<unsigned char>(b[at]))) {
+        ++at;
+      } else {
+        break;
+      }
+    }
+    const size_t start = at;
+    uint64_t v = 0;
+    while (at < b.size() && std::isdigit(static_cast<unsigned char>(b[at])) && v < (uint64_t(1) << 40))
+      v = v * 10 + uint64_t(b[at++] - '0');
+    if (at == start) throw Error(AtByte(path, static_cast<long long>(start)) + "PNM header: expected the " + what);
+    return v;
+  };
+  const uint64_t w = number("width"), h = number("height");
+  CheckPixels(w, h, "PNM", path, 3);
+  const uint64_t maxval = (kind == 1 || kind == 4) ? 1 : number("maximum value");
+  if (maxval == 0 || maxval > 65535) throw Error(AtByte(path, static_cast<long long>(at)) + "PNM maximum value out of range");
+  const uint64_t channels = (kind == 3 || kind == 6) ? 3 : 1, bytes = maxval > 255 ? 2 : 1;
+  uint64_t need = 0;
+  if (kind == 4) need = (w + 7) / 8 * h;
+  else if (kind >= 5) need = w * h * channels * bytes;
+  else need = w * h * channels;  // text: at least a digit per sample
+  if (b.size() - std::min(b.size(), at + 1) < need)
+    throw Error(AtByte(path, static_cast<long long>(b.size())) + "PNM cut short: " + std::to_string(w) + "x" +
+                std::to_string(h) + " pixels need " + std::to_string(need) + " bytes of data");
+}
+
+// A JPEG's frame size, from its first start-of-frame marker.
+void CheckJpegSize(std::string_view b, const std::string& path) {
+  size_t at = 2;
+  while (at + 4 <= b.size()) {
+    if (static_cast<unsigned char>(b[at]) != 0xff) return;  // the decoder will say what is wrong
+    const unsigned m = static_cast<unsigned char>(b[at + 1]);
+    if (m == 0xd8 || m == 0x01 || (m >= 0xd0 && m <= 0xd7)) {
+      at += 2;
+      continue;
+    }
+    const size_t len = size_t(static_cast<unsigned char>(b[at + 2])) << 8 | static_cast<unsigned char>(b[at + 3]);
+    const bool sof = m >= 0xc0 && m <= 0xcf && m != 0xc4 && m != 0xc8 && m != 0xcc;
+    if (sof && at + 9 <= b.size()) {
+      const auto u = [&](size_t i) { return uint64_t(static_cast<unsigned char>(b[i])); };
+      CheckPixels(u(at + 7) << 8 | u(at + 8), u(at + 5) << 8 | u(at + 6), "JPEG", path, at);
+      return;
+    }
+    if (m == 0xda || len < 2) return;
+    at += 2 + len;
   }
 }
 
@@ -75,6 +139,8 @@ Image DecodeImage(std::string_view bytes, const std::string& path) {
                     static_cast<unsigned char>(bytes[1]) == 0xd8 && static_cast<unsigned char>(bytes[2]) == 0xff;
   if (!png && !pnm && !jpeg) throw Error(path + ": not a PNG, PGM or JPEG file");
   if (png) CheckPng(bytes, path);
+  if (pnm) CheckPnm(bytes, path);
+  if (jpeg) CheckJpegSize(bytes, path);
   cv::Mat m;
   try {
     if (bytes.size() > size_t(1) << 31) throw Error(path + ": image file over 2 GB");

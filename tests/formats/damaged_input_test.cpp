@@ -426,6 +426,14 @@ TEST(DamagedPng, BytesOfNoFrameFormatAreRefusedBeforeAnyDecoder) {
             }).find("m.json: "),
             std::string::npos);
   EXPECT_NE(ErrorOf([&] { ParseMarkerSetJson(R"({"format":5})", "n.json"); }).find("n.json: "), std::string::npos);
+  // A PNM header announcing more pixels than the file holds (the decoder would allocate
+  // them first), and one within the bounds but cut short.
+  EXPECT_NE(ErrorOf([&] { DecodeImage("P6 1177\n777777*1`", "big.pgm"); }).find("over the 2^28 pixels"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] { DecodeImage("P5\n# a comment\n4000 3000\n255\n" + std::string(100, 'x'), "short.pgm"); })
+                .find("PNM cut short"),
+            std::string::npos);
+  EXPECT_EQ(DecodeImage("P5\n3 2\n255\n" + std::string("abcdef"), "ok.pgm").data[5], 'f');
 }
 
 }  // namespace
