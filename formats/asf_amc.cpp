@@ -3,8 +3,10 @@
 #include "formats/asf_amc.h"
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <limits>
 #include <unordered_map>
 
@@ -743,6 +745,24 @@ void AsfAmcToMotion(const AsfSkeleton& a, const AmcMotion& amc, const AsfConvert
   ChangeAxes(FileFromWorld(opt.up).Inverse(), MetresPerUnit(opt, a.length_unit), &s, &m);
   *skel = std::move(s);
   *motion = std::move(m);
+}
+
+std::string AsfBesideAmc(const std::string& amc) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path same(amc);
+  same.replace_extension(".asf");
+  if (fs::is_regular_file(same, ec)) return same.string();
+  const fs::path dir = fs::path(amc).parent_path().empty() ? fs::path(".") : fs::path(amc).parent_path();
+  std::string found;
+  for (const auto& d : fs::directory_iterator(dir, ec)) {
+    std::string e = d.path().extension().string();
+    for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
+    if (!d.is_regular_file(ec) || e != ".asf") continue;
+    if (!found.empty()) return "";  // several: which one is not ours to guess
+    found = d.path().string();
+  }
+  return found;
 }
 
 void WarnOfAmcRate(const std::string& path, double frame_time) {

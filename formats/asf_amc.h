@@ -99,6 +99,10 @@ struct AsfConvertOptions {
 // bone's start, the root joint named "root", an End Site at every leaf bone's tip.
 void AsfAmcToMotion(const AsfSkeleton& asf, const AmcMotion& amc, const AsfConvertOptions& opt,
                     Skeleton* skel, Motion* motion);
+// The ASF an AMC is read with when none is given: FILE.asf beside it, else the only .asf
+// in its folder; "" when there is none or several (the caller asks for --skeleton).
+std::string AsfBesideAmc(const std::string& amc_path);
+
 // AMC files carry no frame rate and are read as 120 Hz (CMU's): a warning naming the
 // rate to read PATH back with when `frame_time` is another rate's.
 void WarnOfAmcRate(const std::string& path, double frame_time);

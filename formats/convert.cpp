@@ -59,10 +59,9 @@ std::string Fmt(const char* f, double v) {
 
 std::string AsfFor(const std::string& amc, const ConvertOptions& opt) {
   if (!opt.skeleton.empty()) return opt.skeleton;
-  std::filesystem::path p(amc);
-  p.replace_extension(".asf");
-  if (std::filesystem::exists(p)) return p.string();
-  throw UsageError("an AMC file needs its skeleton: --skeleton FILE.asf");
+  const std::string beside = AsfBesideAmc(amc);
+  if (!beside.empty()) return beside;
+  throw UsageError(amc + ": an AMC file needs its skeleton: --skeleton FILE.asf (none, or several, beside it)");
 }
 
 struct LoadedMotion {

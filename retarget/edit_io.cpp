@@ -38,9 +38,10 @@ MotionFile ReadMotionFile(const std::string& path, const MotionFileOptions& opt)
     out.skeleton = std::move(f.skeleton);
     out.motion = std::move(f.motion);
   } else if (ext == "amc") {
-    const std::string asf_path = opt.skeleton.empty() ? BesideAsf(path) : opt.skeleton;
-    if (!std::filesystem::is_regular_file(asf_path))
-      throw Error(path + ": an AMC motion needs its ASF skeleton (--skeleton FILE.asf, or " + BesideAsf(path) + ")");
+    const std::string asf_path = opt.skeleton.empty() ? AsfBesideAmc(path) : opt.skeleton;
+    if (asf_path.empty() || !std::filesystem::is_regular_file(asf_path))
+      throw Error(path + ": an AMC motion needs its ASF skeleton (--skeleton FILE.asf, or " + BesideAsf(path) +
+                  ", or the only .asf in its folder)");
     auto asf = std::make_shared<AsfSkeleton>(ReadAsf(asf_path));
     AmcMotion amc = ReadAmc(path, *asf);
     amc.frame_time = 1.0 / opt.amc_fps;

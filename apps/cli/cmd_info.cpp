@@ -11,7 +11,7 @@ Runner SetupInfo(CLI::App* app) {
   auto file = std::make_shared<std::string>();
   auto skeleton = std::make_shared<std::string>();
   app->add_option("FILE", *file, "a .bvh, .asf, .amc, .c3d, .trc or .csv file")->required();
-  app->add_option("--skeleton", *skeleton, "the ASF of an AMC file (default: FILE with .asf)");
+  app->add_option("--skeleton", *skeleton, "the ASF of an AMC file (default: FILE.asf, or the only .asf beside it)");
   return [file, skeleton] {
     std::cout << DescribeFile(*file, *skeleton);
     return 0;

@@ -209,17 +209,9 @@ void ViewerScene::OpenOne(const std::string& path, const std::vector<std::string
     std::string asf_path;
     for (const auto& o : all)
       if (Ext(o) == ".asf") asf_path = o;
-    if (asf_path.empty()) {
-      std::vector<std::string> found;
-      for (const auto& d : fs::directory_iterator(fs::path(path).parent_path().empty()
-                                                      ? fs::path(".")
-                                                      : fs::path(path).parent_path()))
-        if (d.is_regular_file() && Ext(d.path().string()) == ".asf") found.push_back(d.path().string());
-      if (found.size() != 1)
-        throw UsageError(path + ": give the skeleton (.asf) with the motion (" +
-                         (found.empty() ? "none beside it" : "several beside it") + ")");
-      asf_path = found[0];
-    }
+    if (asf_path.empty()) asf_path = AsfBesideAmc(path);
+    if (asf_path.empty())
+      throw UsageError(path + ": give the skeleton (.asf) with the motion (none, or several, beside it)");
     const AsfSkeleton asf = ReadAsf(asf_path);
     const AmcMotion amc = ReadAmc(path, asf);
     Skeleton s;
