@@ -29,8 +29,8 @@ bool WandWaveOptions::IsValid(std::string* e) const {
 }
 
 bool StaticMarkersOptions::IsValid(std::string* e) const {
-  if (frames < 1) return *e = "frames must be at least 1", false;
-  if (!(noise_px >= 0)) return *e = "noise_px must be >= 0", false;
+  if (frames < 1 || frames > 1000000) return *e = "frames must be 1..1e6", false;
+  if (!(noise_px >= 0 && noise_px < 50)) return *e = "noise_px must be 0..50", false;
   return true;
 }
 

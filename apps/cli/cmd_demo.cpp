@@ -126,6 +126,9 @@ Runner SetupEval(CLI::App* app) {
       RequireNotAnInput(a->report, {a->detections, a->markers, a->motion});
       RequireOutput(a->report);
     }
+    if (!fs::exists(fs::path(a->session) / "truth" / "markers.trc"))
+      throw Error(a->session + ": no truth/markers.trc: eval compares marker sessions with their truth (a wand, "
+                  "L-frame or board session's truth is compared by `mocap calibrate` itself)");
     const synth::SynthTruth truth = synth::ReadSynthTruth(a->session);
     Report rep;
     EvalOptions eo;
