@@ -44,40 +44,50 @@ inline double Rho(double u, double s2) { return s2 > 0 ? s2 * std::log1p(u / s2)
 inline double RhoPrime(double u, double s2) { return s2 > 0 ? 1.0 / (1.0 + u / s2) : 1.0; }
 }  // namespace
 
-double FrameSolver::Cost(const std::vector<PointTarget>& t, const double* prior,
-                         const FrameSolveOptions& o, const double* x) {
+double FrameSolver::Cost(const std::vector<PointTarget>& t, const double* prior, const double* x) {
   model_.Evaluate(x, &state_);
-  const double s2 = o.robust_scale * o.robust_scale;
   double c = 0;
   dist_.resize(t.size());
   for (size_t k = 0; k < t.size(); ++k) {
     const double u = (model_.Position(state_, t[k].point) - t[k].target).squaredNorm();
     dist_[k] = std::sqrt(u);
-    c += t[k].weight * Rho(u, s2);
+    c += t[k].weight * Rho(u, s2_);
   }
-  if (prior && o.prior_weight > 0) {
-    const double w2 = o.prior_weight * o.prior_weight;
+  if (prior)
     for (int i = 0; i < model_.num_channels(); ++i)
-      if (free_[i]) c += w2 * (x[i] - prior[i]) * (x[i] - prior[i]);
-  }
+      if (free_[i] && w2_[i] > 0) c += w2_[i] * (x[i] - prior[i]) * (x[i] - prior[i]);
   return c;
 }
 
 const std::vector<double>& FrameSolver::Evaluate(const std::vector<PointTarget>& t, const double* x) {
-  Cost(t, nullptr, FrameSolveOptions{}, x);
+  s2_ = 0;
+  Cost(t, nullptr, x);
   return dist_;
 }
 
 FrameSolveSummary FrameSolver::Solve(const std::vector<PointTarget>& t, const double* prior,
                                      const FrameSolveOptions& o, double* x) {
+  return Solve(t, prior, nullptr, o, x);
+}
+
+FrameSolveSummary FrameSolver::Solve(const std::vector<PointTarget>& t, const double* prior,
+                                     const double* prior_weights, const FrameSolveOptions& o, double* x) {
   const int n = model_.num_channels();
   FrameSolveSummary sum;
   if (o.use_limits)
     for (int i = 0; i < n; ++i)
       if (free_[i]) x[i] = std::clamp(x[i], lo_[i], hi_[i]);
   const double s2 = o.robust_scale * o.robust_scale;
-  const double w2 = prior && o.prior_weight > 0 ? o.prior_weight * o.prior_weight : 0.0;
-  double cost = Cost(t, prior, o, x);  // leaves state_ at x
+  s2_ = s2;
+  w2_.assign(n, 0.0);
+  if (prior) {
+    if (prior_weights) {
+      for (int i = 0; i < n; ++i) w2_[i] = prior_weights[i] > 0 ? prior_weights[i] * prior_weights[i] : 0.0;
+    } else if (o.prior_weight > 0) {
+      std::fill(w2_.begin(), w2_.end(), o.prior_weight * o.prior_weight);
+    }
+  }
+  double cost = Cost(t, prior, x);  // leaves state_ at x
   double mu = 1e-6;
   for (int it = 0; it < o.max_iterations; ++it) {
     sum.iterations = it + 1;
@@ -98,9 +108,9 @@ FrameSolveSummary FrameSolver::Solve(const std::vector<PointTarget>& t, const do
       }
     }
     for (int i = 0; i < n; ++i) {
-      if (w2 > 0) {
-        H_(i, i) += w2;
-        g_[i] += w2 * (x[i] - prior[i]);
+      if (w2_[i] > 0) {
+        H_(i, i) += w2_[i];
+        g_[i] += w2_[i] * (x[i] - prior[i]);
       }
     }
     // Active set: a channel on a limit whose gradient pushes it outward stays there.
@@ -128,7 +138,7 @@ FrameSolveSummary FrameSolver::Solve(const std::vector<PointTarget>& t, const do
         xnew_[i] = active[i] ? x[i] + step_[i] : x[i];
         if (o.use_limits) xnew_[i] = std::clamp(xnew_[i], lo_[i], hi_[i]);
       }
-      const double c1 = Cost(t, prior, o, xnew_.data());
+      const double c1 = Cost(t, prior, xnew_.data());
       if (c1 <= cost) {
         accepted = true;
         const double decrease = cost - c1;
@@ -148,7 +158,7 @@ FrameSolveSummary FrameSolver::Solve(const std::vector<PointTarget>& t, const do
     }
     if (sum.converged) break;
   }
-  sum.cost = Cost(t, prior, o, x);
+  sum.cost = Cost(t, prior, x);
   double sq = 0;
   for (double d : dist_) sq += d * d;
   sum.rms = dist_.empty() ? 0 : std::sqrt(sq / dist_.size());

@@ -1,7 +1,9 @@
 // IK over a take with the analytic frame solver: each frame starts from a
 // constant-velocity prediction of the two before it, is pulled gently towards the
 // previous pose (the smoothness term), and fits every labelled marker with Cauchy's
-// loss so that one wrong marker cannot drag a limb.
+// loss so that one wrong marker cannot drag a limb. Where markers are missing, the
+// channels that move them are held by a gap prior, then solved again towards their
+// interpolation across the gap (IKOptions::gap_prior).
 #include "retarget/ik.h"
 
 #include <Eigen/Geometry>
@@ -28,6 +30,7 @@ bool IKOptions::IsValid(std::string* e) const {
   if (place_markers_rounds < 0) return *e = "marker placement rounds must be >= 0", false;
   if (place_markers_frames < 1) return *e = "marker placement frames must be >= 1", false;
   if (!(place_markers_prior_m > 0)) return *e = "marker placement prior must be positive", false;
+  if (!(gap_prior >= 0)) return *e = "gap prior must be >= 0", false;
   return true;
 }
 
@@ -79,6 +82,124 @@ void InitialiseRootFromMarkers(const Skeleton& s, const std::vector<int>& joint,
 
 namespace {
 
+// Over a gap this long the interpolation meets the sides' velocities; longer gaps draw
+// them towards the straight line's (measured on a synthetic walk with the leg's markers
+// lost: 0.25 s is within 10 % of the cubic's error on gaps of 0.15-0.4 s and of the
+// straight line's on 1.5 s).
+constexpr double kGapTangentSeconds = 0.25;
+// Beside a gap's sides the interpolation is held firmly (IKOptions::gap_edge_prior),
+// fading to gap_prior over this long: where the model fits the body imperfectly the
+// remaining markers alone are fitted a little differently from the whole set (the
+// thigh on its one marker), and the difference is taken in over this time instead of
+// in the frame where the markers return.
+constexpr double kGapBlendSeconds = 0.1;
+
+// Which channels each frame's missing markers leave without data: for every frame with
+// a marker missing (one seen elsewhere in the take), each channel's share of the markers
+// it moves that are missing there (empty for a frame with every marker).
+std::vector<std::vector<float>> GapShares(const KinematicModel& model, const std::vector<MarkerBinding>& bind,
+                                          const MarkerTrajectories& mk) {
+  const int n = model.num_channels();
+  std::vector<char> seen(bind.size(), 0);
+  for (size_t k = 0; k < bind.size(); ++k)
+    for (int f = 0; f < mk.num_frames && !seen[k]; ++f) seen[k] = mk.valid(f, bind[k].column);
+  std::vector<int> moved(n, 0);  // markers each channel moves
+  for (size_t k = 0; k < bind.size(); ++k)
+    if (seen[k])
+      for (int c : model.ChainChannels(bind[k].joint)) ++moved[c];
+  std::vector<std::vector<float>> share(mk.num_frames);
+  std::vector<int> missing(n);
+  for (int f = 0; f < mk.num_frames; ++f) {
+    bool any = false;
+    for (size_t k = 0; k < bind.size() && !any; ++k) any = seen[k] && !mk.valid(f, bind[k].column);
+    if (!any) continue;
+    std::fill(missing.begin(), missing.end(), 0);
+    for (size_t k = 0; k < bind.size(); ++k)
+      if (seen[k] && !mk.valid(f, bind[k].column))
+        for (int c : model.ChainChannels(bind[k].joint)) ++missing[c];
+    share[f].resize(n);
+    for (int c = 0; c < n; ++c) share[f][c] = moved[c] ? static_cast<float>(missing[c]) / moved[c] : 0.0f;
+  }
+  return share;
+}
+
+// What each channel of the frames with missing markers is pulled towards in the second
+// pass: where some of the channel's markers are missing, its value interpolated across
+// the gap from the frames on both sides where they are all seen (`m`, the first pass),
+// by a cubic that meets their values and velocities (the velocity from up to
+// kVelocityFrames frames beyond each side; over a gap longer than `tangent_frames` the
+// velocities are drawn towards the straight line's in proportion, so a long gap is
+// bridged nearly straight), or held at the one side's value at the start or end of the
+// take. NaN: no side (the channel's markers are never all seen).
+struct GapReference {
+  std::vector<std::vector<double>> value;  // per frame with missing markers, per channel
+  std::vector<std::vector<float>> edge;    // ... how near a side: 1 beside it, 0 from blend_frames on
+};
+GapReference GapReferences(const std::vector<std::vector<float>>& share, const std::vector<char>& solved,
+                           const Motion& m, int n, double tangent_frames, double blend_frames) {
+  constexpr int kVelocityFrames = 4;
+  const int F = static_cast<int>(share.size());
+  GapReference out;
+  std::vector<std::vector<double>>& ref = out.value;
+  ref.resize(F);
+  out.edge.resize(F);
+  for (int f = 0; f < F; ++f)
+    if (!share[f].empty() && solved[f]) {
+      ref[f].assign(n, std::numeric_limits<double>::quiet_NaN());
+      out.edge[f].assign(n, 0.0f);
+    }
+  for (int c = 0; c < n; ++c) {
+    auto observed = [&](int f) { return solved[f] && (share[f].empty() || share[f][c] == 0.0f); };
+    auto value = [&](int f) { return m.frame(f)[c]; };
+    // Velocity per frame beyond a side, over the frames seen without a break.
+    auto velocity = [&](int side, int dir) {
+      int k = 0;
+      while (k < kVelocityFrames && side + dir * (k + 1) >= 0 && side + dir * (k + 1) < F &&
+             observed(side + dir * (k + 1)))
+        ++k;
+      return k ? dir * (value(side + dir * k) - value(side)) / k : 0.0;
+    };
+    int f = 0;
+    while (f < F) {
+      if (observed(f)) {
+        ++f;
+        continue;
+      }
+      const int a = f;
+      while (f < F && !observed(f)) ++f;
+      const int L = a - 1, R = f;  // the sides, where they exist (-1, F: none)
+      const bool has_l = L >= 0, has_r = R < F;
+      if (!has_l && !has_r) continue;
+      const double p0 = has_l ? value(L) : 0, p1 = has_r ? value(R) : 0;
+      const double T = R - L;
+      // The sides' velocities, drawn towards the straight line's the longer the gap: a
+      // cubic meeting them over a long gap would swing far beyond both sides.
+      const double line = has_l && has_r ? (p1 - p0) / T : 0, keep = std::min(1.0, tangent_frames / T);
+      const double v0 = has_l && has_r ? line + keep * (velocity(L, -1) - line) : 0;
+      const double v1 = has_l && has_r ? line + keep * (velocity(R, 1) - line) : 0;
+      for (int g = a; g < R; ++g) {
+        if (ref[g].empty()) continue;
+        double x;
+        if (!has_l) {
+          x = p1;
+        } else if (!has_r) {
+          x = p0;
+        } else {
+          const double u = (g - L) / T, u2 = u * u, u3 = u2 * u;
+          x = (2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * T * v0 + (-2 * u3 + 3 * u2) * p1 +
+              (u3 - u2) * T * v1;
+        }
+        ref[g][c] = x;
+        // Frames from the nearest side: 1 beside it, fading (smoothstep) to 0.
+        const int d = std::min(has_l ? g - L : F, has_r ? R - g : F);
+        const double t = std::clamp(1.0 - (d - 1) / blend_frames, 0.0, 1.0);
+        out.edge[g][c] = static_cast<float>(t * t * (3 - 2 * t));
+      }
+    }
+  }
+  return out;
+}
+
 Motion SolveIKAnalytic(const Skeleton& skel, const std::vector<MarkerBinding>& bind,
                        const MarkerTrajectories& mk, const IKOptions& o, IKSummary* summary,
                        const std::function<void(long, long)>& progress) {
@@ -92,7 +213,7 @@ Motion SolveIKAnalytic(const Skeleton& skel, const std::vector<MarkerBinding>& b
   Motion m;
   m.frame_time = 1.0 / mk.fps;
   m.Resize(mk.num_frames, n);
-  std::vector<double> x(n, 0.0), prev(n, 0.0), prev2(n, 0.0);
+  std::vector<double> x(n, 0.0), prev(n, 0.0), prev2(n, 0.0), weight(n, 0.0), ref(n, 0.0);
   int solved_run = 0;  // consecutive solved frames just before this one
   IKSummary s;
   s.frames = mk.num_frames;
@@ -102,13 +223,65 @@ Motion SolveIKAnalytic(const Skeleton& skel, const std::vector<MarkerBinding>& b
   fo.use_limits = o.use_limits;
   std::vector<PointTarget> targets;
   targets.reserve(bind.size());
-  double sq = 0, inl_sq = 0, iters = 0;
-  long nres = 0, ninl = 0;
-  bool initialised = false;
-  for (int f = 0; f < mk.num_frames; ++f) {
+  double iters = 0;
+  // Per frame: the marker residuals of its solution (a second pass may replace it).
+  struct FrameFit {
+    double sq = 0, inl_sq = 0;
+    int res = 0, inl = 0, outliers = 0;
+  };
+  std::vector<FrameFit> fit(mk.num_frames);
+  std::vector<char> solved(mk.num_frames, 0);
+  const std::vector<std::vector<float>> share =
+      o.gap_prior > 0 ? GapShares(model, bind, mk) : std::vector<std::vector<float>>(mk.num_frames);
+  auto gather = [&](int f) {
     targets.clear();
     for (const MarkerBinding& b : bind)
       if (mk.valid(f, b.column)) targets.push_back({{b.joint, b.offset}, mk.at(f, b.column), 1.0});
+  };
+  // Each channel's prior weight in a frame with missing markers: the smoothness weight,
+  // or the gap prior times the share of the channel's markers missing, the larger.
+  auto gap_weights = [&](int f) {
+    for (int c = 0; c < n; ++c) weight[c] = std::max(o.smoothness, o.gap_prior * share[f][c] * share[f][c]);
+  };
+  // Solves frame f from x in place (prior and weights may be null), drops markers left
+  // far off while the rest fit well and solves again, and records the residuals.
+  auto solve_frame = [&](int f, const double* prior, const double* weights) {
+    FrameSolveSummary fs = solver.Solve(targets, prior, weights, fo, x.data());
+    iters += fs.iterations;
+    // A marker left far off while the rest fit well is wrong (mislabelled, a ghost):
+    // drop it and solve again, since Cauchy's loss still lets it pull a little.
+    {
+      std::vector<double> d = solver.distances();
+      std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+      const double median = d[d.size() / 2];
+      if (median < o.outlier_distance / 3) {
+        std::vector<PointTarget> kept;
+        for (size_t k = 0; k < targets.size(); ++k)
+          if (solver.distances()[k] <= o.outlier_distance) kept.push_back(targets[k]);
+        if (kept.size() < targets.size() && static_cast<int>(kept.size()) >= o.min_markers) {
+          fs = solver.Solve(kept, prior, weights, fo, x.data());
+          iters += fs.iterations;
+          solver.Evaluate(targets, x.data());  // distances of every marker, the dropped included
+        }
+      }
+    }
+    std::copy(x.begin(), x.end(), m.frame(f));
+    FrameFit r;
+    for (double d : solver.distances()) {
+      r.sq += d * d;
+      ++r.res;
+      if (d > o.outlier_distance) {
+        ++r.outliers;
+      } else {
+        r.inl_sq += d * d;
+        ++r.inl;
+      }
+    }
+    fit[f] = r;
+  };
+  bool initialised = false;
+  for (int f = 0; f < mk.num_frames; ++f) {
+    gather(f);
     const int nm = static_cast<int>(targets.size());
     if (nm < o.min_markers) {
       ++s.skipped_frames;
@@ -134,48 +307,66 @@ Motion SolveIKAnalytic(const Skeleton& skel, const std::vector<MarkerBinding>& b
     } else if (o.predict && solved_run >= 2) {
       for (int i = 0; i < n; ++i) x[i] = 2 * prev[i] - prev2[i];
     }
-    const bool use_prior = o.smoothness > 0 && solved_run >= 1;
-    fo.prior_weight = use_prior ? o.smoothness : 0.0;
-    FrameSolveSummary fs = solver.Solve(targets, use_prior ? prev.data() : nullptr, fo, x.data());
-    iters += fs.iterations;
-    // A marker left far off while the rest fit well is wrong (mislabelled, a ghost):
-    // drop it and solve again, since Cauchy's loss still lets it pull a little.
-    {
-      std::vector<double> d = solver.distances();
-      std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-      const double median = d[d.size() / 2];
-      if (median < o.outlier_distance / 3) {
-        std::vector<PointTarget> kept;
-        for (size_t k = 0; k < targets.size(); ++k)
-          if (solver.distances()[k] <= o.outlier_distance) kept.push_back(targets[k]);
-        if (kept.size() < targets.size() && static_cast<int>(kept.size()) >= o.min_markers) {
-          fs = solver.Solve(kept, use_prior ? prev.data() : nullptr, fo, x.data());
-          iters += fs.iterations;
-          solver.Evaluate(targets, x.data());  // distances of every marker, the dropped included
-        }
-      }
-    }
-    std::copy(x.begin(), x.end(), m.frame(f));
-    for (double d : solver.distances()) {
-      sq += d * d;
-      ++nres;
-      if (d > o.outlier_distance) {
-        ++s.outlier_samples;
-      } else {
-        inl_sq += d * d;
-        ++ninl;
-      }
+    solved[f] = 1;
+    if (!share[f].empty() && solved_run >= 1) {
+      // Markers missing: the channels they leave without data are held at their
+      // previous values.
+      gap_weights(f);
+      solve_frame(f, prev.data(), weight.data());
+    } else {
+      const bool use_prior = o.smoothness > 0 && solved_run >= 1;
+      fo.prior_weight = use_prior ? o.smoothness : 0.0;
+      solve_frame(f, use_prior ? prev.data() : nullptr, nullptr);
     }
     prev2.swap(prev);
     prev = x;
     ++solved_run;
     if (progress && (f % 256 == 0 || f + 1 == mk.num_frames)) progress(f + 1, mk.num_frames);
   }
-  const int solved = s.frames - s.skipped_frames;
+  // Second pass over the frames with missing markers: each channel they leave without
+  // data pulled towards its interpolation across the gap, so that it moves on through
+  // the gap and meets the pose after it.
+  if (o.gap_interpolation && o.gap_prior > 0) {
+    const GapReference gap = GapReferences(share, solved, m, n, kGapTangentSeconds * mk.fps,
+                                           std::max(1.0, kGapBlendSeconds * mk.fps));
+    const std::vector<std::vector<double>>& gap_ref = gap.value;
+    for (int f = 0; f < mk.num_frames; ++f) {
+      if (!solved[f]) {
+        if (f > 0) std::copy(m.frame(f - 1), m.frame(f - 1) + n, m.frame(f));  // the previous pose
+        continue;
+      }
+      if (gap_ref[f].empty()) continue;
+      gather(f);
+      const bool has_prev = f > 0 && solved[f - 1];
+      std::copy(m.frame(f), m.frame(f) + n, x.begin());
+      gap_weights(f);
+      for (int c = 0; c < n; ++c) {
+        if (!std::isnan(gap_ref[f][c])) {
+          ref[c] = x[c] = gap_ref[f][c];
+          weight[c] = std::max(weight[c], o.gap_edge_prior * share[f][c] * share[f][c] * gap.edge[f][c]);
+        } else {
+          ref[c] = has_prev ? m.frame(f - 1)[c] : 0.0;
+          weight[c] = has_prev ? o.smoothness : 0.0;
+        }
+      }
+      solve_frame(f, ref.data(), weight.data());
+    }
+  }
+  double sq = 0, inl_sq = 0;
+  long nres = 0, ninl = 0;
+  for (int f = 0; f < mk.num_frames; ++f) {
+    sq += fit[f].sq;
+    inl_sq += fit[f].inl_sq;
+    nres += fit[f].res;
+    ninl += fit[f].inl;
+    s.outlier_samples += fit[f].outliers;
+    if (solved[f] && !share[f].empty()) ++s.gap_frames;
+  }
+  const int solved_frames = s.frames - s.skipped_frames;
   s.rms_residual_m = nres ? std::sqrt(sq / nres) : 0;
   s.inlier_rms_residual_m = ninl ? std::sqrt(inl_sq / ninl) : 0;
-  s.mean_markers = solved ? static_cast<double>(nres) / solved : 0;
-  s.mean_iterations = solved ? iters / solved : 0;
+  s.mean_markers = solved_frames ? static_cast<double>(nres) / solved_frames : 0;
+  s.mean_iterations = solved_frames ? iters / solved_frames : 0;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (summary) *summary = s;
   return m;

@@ -40,6 +40,20 @@ struct IKOptions {
   int place_markers_rounds = 30;
   int place_markers_frames = 120;
   double place_markers_prior_m = 0.05;  // how far the offsets move freely from the marker set's
+  // Gaps: a channel that moves markers missing from a frame (the thigh's, the knee's...
+  // when the leg's markers are lost) is pulled towards a reference with weight
+  // gap_prior (per rad or m) times the square of the share of its markers that are
+  // missing (the root, which moves every marker, is barely touched by a lost leg),
+  // instead of the smoothness weight alone: first towards its previous frame's value
+  // (held), then, when gap_interpolation is on, the take's frames with missing markers
+  // are solved again towards the channel interpolated across the gap from the frames on
+  // both sides where all of its markers are seen (a cubic meeting their values and,
+  // on short gaps, their velocities). The remaining markers still decide what they see;
+  // the prior holds what they do not. 0: no gap prior (the smoothness term alone).
+  // Frames with every marker are solved as without it.
+  double gap_prior = 0.01;
+  double gap_edge_prior = 1.0;  // the same beside the gap's sides, fading to gap_prior within 0.1 s
+  bool gap_interpolation = true;
   bool IsValid(std::string* error) const;
 };
 
@@ -50,7 +64,8 @@ struct IKSummary {
   double inlier_rms_residual_m = 0; // the same without the outlier samples
   long outlier_samples = 0;         // marker samples left further than outlier_distance
   double mean_markers = 0;          // markers used per frame
-  double mean_iterations = 0;       // solver iterations per solved frame
+  double mean_iterations = 0;       // solver iterations per solved frame (both gap passes)
+  long gap_frames = 0;              // frames solved with a gap prior (some marker missing)
   double seconds = 0;
   // Per-take marker placement (IKOptions::place_markers_*): whether it ran, the first
   // pass's figures, and how far the markers moved (RMS and largest).

@@ -391,6 +391,10 @@ Runner SetupSolve(CLI::App* app) {
   app->add_option("--smoothness", a->o.smoothness, "weight of frame-to-frame change")->capture_default_str();
   app->add_option("--robust-scale", a->o.robust_scale, "metres: Cauchy loss scale")->capture_default_str();
   app->add_option("--max-iterations", a->o.max_iterations, "per frame")->capture_default_str();
+  app->add_option("--gap-prior", a->o.gap_prior,
+                  "weight holding the channels whose markers are missing at their value interpolated across the gap "
+                  "(per rad or m; 0: the smoothness term alone)")
+      ->capture_default_str();
   app->add_flag("--lock-feet", a->lock_feet, "detect foot plants, lock the feet, keep them above the floor");
   app->add_option("--floor", a->feet.floor_z, "floor height, metres")->capture_default_str();
   app->add_option("--units", a->units, "BVH length unit: mm, cm, m, in or units per metre")->capture_default_str();
@@ -478,6 +482,7 @@ Runner SetupSolve(CLI::App* app) {
     rep.Add("solve", "marker residual RMS, outliers left out", 1000 * s.inlier_rms_residual_m, "mm");
     rep.Add("solve", "outlier marker samples", static_cast<double>(s.outlier_samples), "count");
     rep.Add("solve", "iterations per frame", s.mean_iterations, "count");
+    rep.Add("solve", "frames with markers missing (gap prior)", static_cast<double>(s.gap_frames), "count");
     if (s.markers_placed) {
       rep.Add("solve", "first pass marker residual RMS", 1000 * s.first_pass_rms_residual_m, "mm");
       rep.Add("solve", "first pass outlier marker samples", static_cast<double>(s.first_pass_outlier_samples), "count");

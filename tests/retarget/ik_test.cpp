@@ -144,6 +144,112 @@ TEST(IK, KeepsTheMarkerSetWhereItFits) {
   for (int j = 0; j < s.num_joints(); ++j) EXPECT_EQ(fitted.joints[j].offset, s.joints[j].offset);
 }
 
+// A leg's markers lost from a 4 s walk (all but the thigh marker, which alone leaves the
+// thigh's twist and everything below the knee unseen), 0.5 mm noise, for 1.5 s and for
+// 0.25 s. With the gap prior the leg moves on through the gap along its interpolation
+// and meets the observed pose at the gap's end: no frame-to-frame jump beyond the
+// truth's own, and the leg's angles in the gap stay near the truth. A curve across
+// 1.5 s of walking cannot follow the one and a half strides inside it (the truth swings
+// the knee through 60 degrees there): the knee is the largest error of the long gap.
+constexpr double kGapStartS = 1.2;
+// Largest joint step against the truth's own (measured 1.45: 3.30 deg, as the take solved
+// without the gap; the noise's).
+constexpr double kGapJumpRatio = 1.6;
+constexpr double kGapFootStepM = 0.04;       // largest step of the gap leg's foot, per frame (truth 32 mm)
+constexpr double kLongGapS = 1.5, kLongGapLegRmsDeg = 20.0;   // measured 17.9 deg (smoothness only 21.3)
+constexpr double kShortGapS = 0.25, kShortGapLegRmsDeg = 3.0; // measured 1.8 deg
+constexpr double kGapOtherAngleRmsDeg = 0.7; // every other joint, every frame (measured 0.61, 0.59)
+
+struct GapFigures {
+  double largest_step_deg = 0;  // largest frame-to-frame change of a joint's local rotation
+  double foot_step_m = 0;       // largest frame-to-frame move of the right foot's joint
+  double leg_rms_deg = 0;       // right leg's joints against the truth, frames in the gap
+  double other_rms_deg = 0;     // the other joints against the truth, every frame
+};
+
+GapFigures MeasureGap(const Skeleton& s, const Motion& truth, const Motion& got, int first, int last) {
+  GapFigures g;
+  const int foot = s.Find("RightFoot");
+  std::vector<Eigen::Isometry3d> a, b;
+  double leg_sq = 0, other_sq = 0;
+  long leg_n = 0, other_n = 0;
+  for (int f = 0; f < got.num_frames; ++f) {
+    for (int j = 1; j < s.num_joints(); ++j) {
+      if (s.joints[j].end_site) continue;
+      if (f > 0)
+        g.largest_step_deg = std::max(g.largest_step_deg, Rad2Deg(RotationAngle(s.LocalRotation(j, got.frame(f - 1)),
+                                                                                 s.LocalRotation(j, got.frame(f)))));
+      const double e = RotationAngle(s.LocalRotation(j, truth.frame(f)), s.LocalRotation(j, got.frame(f)));
+      const std::string& name = s.joints[j].name;
+      if (name == "RightUpLeg" || name == "RightLeg" || name == "RightFoot") {
+        if (f >= first && f <= last) leg_sq += e * e, ++leg_n;
+      } else {
+        other_sq += e * e, ++other_n;
+      }
+    }
+    if (f > 0) {
+      s.ForwardKinematics(got.frame(f - 1), &a);
+      s.ForwardKinematics(got.frame(f), &b);
+      g.foot_step_m = std::max(g.foot_step_m, (a[foot].translation() - b[foot].translation()).norm());
+    }
+  }
+  g.leg_rms_deg = Rad2Deg(std::sqrt(leg_sq / leg_n));
+  g.other_rms_deg = Rad2Deg(std::sqrt(other_sq / other_n));
+  return g;
+}
+
+TEST(IK, ALegWithoutMarkersMovesOnThroughTheGapAndMeetsItsEnd) {
+  const Skeleton s = BuiltinSkeleton();
+  const MarkerSet ms = BuiltinMarkerSet();
+  const Motion truth = IkWalk(4.0);
+  MarkerTrajectories complete = synth::MarkerTrajectoriesOf(s, ms, truth);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0, kIkNoiseM);
+  for (auto& p : complete.points) p += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+  for (const auto& [seconds, leg_tol] : {std::pair{kLongGapS, kLongGapLegRmsDeg}, std::pair{kShortGapS, kShortGapLegRmsDeg}}) {
+    MarkerTrajectories m = complete;
+    const int first = static_cast<int>(kGapStartS * m.fps), last = first + static_cast<int>(seconds * m.fps) - 1;
+    for (const char* name : {"RKNE", "RSHN", "RANK", "RHEE", "RMT5", "RTOE"}) {
+      const int c = m.Find(name);
+      ASSERT_GE(c, 0) << name;
+      for (int f = first; f <= last; ++f) m.at(f, c) = MissingPoint();
+    }
+    const GapFigures own = MeasureGap(s, truth, truth, first, last);
+    IKOptions without;
+    without.gap_prior = 0;
+    IKSummary s0, s1;
+    const GapFigures before = MeasureGap(s, truth, SolveIK(s, ms, m, without, &s0), first, last);
+    const GapFigures after = MeasureGap(s, truth, SolveIK(s, ms, m, IKOptions{}, &s1), first, last);
+    const GapFigures whole = MeasureGap(s, truth, SolveIK(s, ms, complete, IKOptions{}, nullptr), first, last);
+    std::printf("gap of %.2f s:\n", seconds);
+    for (const auto& [what, g] : {std::pair{"truth", own}, std::pair{"no gap", whole}, std::pair{"smoothness only", before},
+                                  std::pair{"gap prior", after}})
+      std::printf("  %-16s largest joint step %.2f deg, foot step %.1f mm, leg in the gap %.2f deg RMS, others %.3f deg RMS\n",
+                  what, g.largest_step_deg, 1000 * g.foot_step_m, g.leg_rms_deg, g.other_rms_deg);
+    EXPECT_EQ(s1.gap_frames, last - first + 1);
+    EXPECT_LT(after.largest_step_deg, kGapJumpRatio * own.largest_step_deg);
+    EXPECT_LT(after.foot_step_m, kGapFootStepM);
+    EXPECT_LT(after.leg_rms_deg, leg_tol);
+    EXPECT_LT(after.other_rms_deg, kGapOtherAngleRmsDeg);
+  }
+}
+
+// A take with every marker is solved exactly as without the gap prior.
+TEST(IK, ATakeWithoutGapsIsSolvedAsWithoutTheGapPrior) {
+  const Skeleton s = BuiltinSkeleton();
+  const MarkerSet ms = BuiltinMarkerSet();
+  MarkerTrajectories m = synth::MarkerTrajectoriesOf(s, ms, IkWalk(1.0));
+  std::mt19937 rng(12);
+  std::normal_distribution<double> noise(0, kIkNoiseM);
+  for (auto& p : m.points) p += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+  IKOptions without;
+  without.gap_prior = 0;
+  IKSummary s0, s1;
+  const Motion a = SolveIK(s, ms, m, without, &s0), b = SolveIK(s, ms, m, IKOptions{}, &s1);
+  EXPECT_EQ(s1.gap_frames, 0);
+  EXPECT_EQ(a.values, b.values);
+}
+
 TEST(IK, RejectsMarkersThatMatchNothing) {
   const Skeleton s = BuiltinSkeleton();
   const MarkerSet ms = BuiltinMarkerSet();
