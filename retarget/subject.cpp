@@ -25,6 +25,7 @@ bool SubjectOptions::IsValid(std::string* e) const {
   if (!(distance_sigma_m > 0 && functional_sigma_m > 0 && anatomical_sigma_ratio > 0))
     return *e = "sigmas must be positive", false;
   if (!(anchor_radius_m > 0)) return *e = "anchor radius must be positive", false;
+  if (!(rest_gauge_sigma_rad >= 0)) return *e = "rest gauge sigma must be >= 0", false;
   if (!(min_score_conditioning >= 0 && max_cluster_rms_m > 0 && max_sphere_error_m > 0))
     return *e = "functional centre checks must be positive", false;
   if (!(robust_scale > 0)) return *e = "robust scale must be positive", false;
@@ -168,6 +169,28 @@ struct AnatomicalPrior {
       for (int k = 0; k < n_own; ++k) s += p[1 + n_parent + k][a];
       r[a] = (s / T(n) - T(target[a])) * T(w);
     }
+    return true;
+  }
+};
+
+// The small rotation that best carries a segment's template points (its markers' and
+// child joints' offsets in its frame, `p`) onto the calibrated ones, = 0: with
+// q = p + w x p, sum p x q = M w for M = sum (|p|^2 I - p p^T), so w = M^-1 sum p x q,
+// linear in the offsets. Holds the segment's frame where the template has it against
+// its points, which the markers alone cannot tell from a turned frame.
+struct RotationGauge {
+  std::vector<Eigen::Vector3d> p;
+  Eigen::Matrix3d m_inv;
+  double w;
+  template <typename T>
+  bool operator()(T const* const* q, T* r) const {
+    T s[3] = {T(0), T(0), T(0)};
+    for (size_t k = 0; k < p.size(); ++k) {
+      s[0] += T(p[k].y()) * q[k][2] - T(p[k].z()) * q[k][1];
+      s[1] += T(p[k].z()) * q[k][0] - T(p[k].x()) * q[k][2];
+      s[2] += T(p[k].x()) * q[k][1] - T(p[k].y()) * q[k][0];
+    }
+    for (int a = 0; a < 3; ++a) r[a] = T(w) * (T(m_inv(a, 0)) * s[0] + T(m_inv(a, 1)) * s[1] + T(m_inv(a, 2)) * s[2]);
     return true;
   }
 };
@@ -484,6 +507,46 @@ Subject CalibrateSubject(const Skeleton& tmpl, const MarkerSet& tms, const Marke
       fn->SetNumResiduals(3);
       problem.AddResidualBlock(fn, nullptr, blocks);
       sum.anatomical.push_back(sk.joints[j].name);
+    }
+  }
+  // Without a T-pose nothing in the markers fixes a segment's frame against its offsets
+  // (the segment turned one way, its markers and child joints the other, fit the same
+  // wherever the joint above it turns about all three axes): each such segment's points
+  // are kept unturned against the template's, so that the rest pose keeps the
+  // template's bone directions while the offsets still take the subject's shape.
+  if (tpose.empty() && o.rest_gauge_sigma_rad > 0) {
+    for (int j = 0; j < J; ++j) {
+      if (sk.joints[j].end_site) continue;
+      int rotations = 0;
+      for (Channel c : sk.joints[j].channels) rotations += IsRotation(c);
+      if (rotations < 3) continue;
+      std::vector<double*> blocks;
+      std::vector<Eigen::Vector3d> p;
+      for (size_t m = 0; m < marker_off.size(); ++m)
+        if (marker_used[m] && sk.Find(out.markerset.markers[m].segment) == j) {
+          blocks.push_back(marker_off[m].data());
+          p.push_back(marker_off[m]);
+        }
+      for (int c : sk.Children(j))
+        if (joint_used[c]) {
+          blocks.push_back(joint_off[c].data());
+          p.push_back(base[c]);
+        }
+      Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+      double scale = 0;
+      for (const Eigen::Vector3d& q : p) {
+        M += q.squaredNorm() * Eigen::Matrix3d::Identity() - q * q.transpose();
+        scale += q.squaredNorm();
+      }
+      if (p.size() < 2 || scale <= 0) continue;
+      // A segment whose points lie on a line (two of them through its origin) cannot
+      // show a turn about that line: M is regularised there.
+      M += 1e-6 * scale * Eigen::Matrix3d::Identity();
+      auto* fn = new ceres::DynamicAutoDiffCostFunction<RotationGauge, 4>(new RotationGauge{
+          p, M.inverse(), 0.001 / o.rest_gauge_sigma_rad * std::sqrt(double(all.size()))});
+      for (size_t k = 0; k < p.size(); ++k) fn->AddParameterBlock(3);
+      fn->SetNumResiduals(3);
+      problem.AddResidualBlock(fn, nullptr, blocks);
     }
   }
   ceres::Solver::Options so;

@@ -9,7 +9,8 @@
 // 4. One Ceres problem over frames spread across the trial: every frame's pose, every
 //    joint's offset in its parent, every marker's offset in its segment, fitting the
 //    markers (Cauchy loss) and the functional centres, with the T-pose frames held at
-//    zero joint angles (the skeleton's rest pose is the subject's T-pose), weak priors
+//    zero joint angles (the skeleton's rest pose is the subject's T-pose; without a
+//    T-pose each segment's points are kept unturned against the template's), weak priors
 //    to the template, measured marker-to-joint distances where a hinge leaves the
 //    joint's place along its axis unseen (the knee inside its knee marker), and, for
 //    the joints the trial leaves without a trustworthy functional centre, their
@@ -62,6 +63,11 @@ struct SubjectOptions {
   // Measured distances; empty means the template's own (after scaling) for the joints
   // that a hinge leaves unseen: knees and ankles of the built-in marker set.
   std::vector<MarkerJointDistance> distances;
+  // Without a T-pose (tpose_seconds 0) each segment whose joint turns about three axes
+  // keeps its points (markers and child joints) unturned against the template's, within
+  // this (radians, as firm as a marker in every frame used): the rest pose keeps the
+  // template's bone directions. 0: not held.
+  double rest_gauge_sigma_rad = 0.01;
   int max_iterations = 100;          // of the Ceres solve
   bool IsValid(std::string* error) const;
 };

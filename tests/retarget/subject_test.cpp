@@ -166,6 +166,47 @@ TEST(Subject, HoldsJointsAWalkDoesNotExerciseAtTheirAnatomicalPlace) {
   EXPECT_LT(err, kAnatomicalPlaceTolM);
 }
 
+// Calibrated from a take with no T-pose (a walk that starts walking): nothing in the
+// markers fixes a segment's frame against its offsets (a segment turned one way and its
+// markers and child joints the other fit the same), so the rest pose's bone directions
+// must come from the template's gauge: each segment's points kept unturned against the
+// template's. The truth subject has other proportions and markers worn up to 8 mm
+// elsewhere; its bone directions are the template's.
+// Rest-pose bone directions against the truth: measured 1.26 deg at worst, 0.56 deg RMS
+// (without the gauge 4.59 and 2.39 deg).
+constexpr double kNoTposeBoneDirectionDeg = 2.5;
+constexpr double kNoTposeResidualM = 0.001;  // marker fit over the frames used: measured 0.697 mm
+
+TEST(Subject, CalibratesWithoutATposeKeepingTheRestPose) {
+  Skeleton truth;
+  MarkerSet truth_ms;
+  MakeTruthSubject(&truth, &truth_ms);
+  synth::PerformanceOptions wo;
+  wo.seconds = 3.0;
+  wo.tpose_seconds = 0;
+  const MarkerTrajectories trial = Noisy(synth::MarkerTrajectoriesOf(truth, truth_ms, synth::MakePerformance(truth, wo)), 34);
+  SubjectOptions so;
+  so.tpose_seconds = 0;
+  so.max_frames = 120;
+  SubjectSummary sum;
+  const Subject got = CalibrateSubject(BuiltinSkeleton(), BuiltinMarkerSet(), trial, so, &sum);
+  double worst = 0, sq = 0;
+  int count = 0;
+  for (int j = 1; j < truth.num_joints(); ++j) {
+    if (truth.joints[j].end_site || truth.joints[j].offset.norm() < 1e-6) continue;
+    const double e = Rad2Deg(std::acos(std::clamp(
+        got.skeleton.joints[j].offset.normalized().dot(truth.joints[j].offset.normalized()), -1.0, 1.0)));
+    std::printf("  %-14s bone direction off by %.2f deg\n", truth.joints[j].name.c_str(), e);
+    worst = std::max(worst, e);
+    sq += e * e;
+    ++count;
+  }
+  std::printf("bone directions: worst %.2f deg, RMS %.2f deg; fit %.3f mm; %.1f s\n", worst, std::sqrt(sq / count),
+              1000 * sum.rms_residual_m, sum.seconds);
+  EXPECT_LT(worst, kNoTposeBoneDirectionDeg);
+  EXPECT_LT(sum.rms_residual_m, kNoTposeResidualM);
+}
+
 TEST(Functional, ScoreAndSphereFindAJointCentre) {
   // A child segment turning about a point c in a moving parent.
   std::mt19937 rng(41);
