@@ -181,11 +181,6 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
   if (!opt.names.empty() && int(opt.names.size()) != n)
     throw UsageError("record: " + std::to_string(opt.names.size()) + " names for " +
                      std::to_string(n) + " cameras");
-  for (size_t i = 0; i < opt.names.size(); ++i) {
-    if (const std::string why = CameraNameProblem(opt.names[i]); !why.empty()) throw UsageError("record: " + why);
-    for (size_t j = 0; j < i; ++j)
-      if (opt.names[j] == opt.names[i]) throw UsageError("record: camera name '" + opt.names[i] + "' given twice");
-  }
   if (fs::exists(fs::path(dir) / "session.json") || FrameStoreReader::Exists(dir))
     throw Error(dir + ": already holds a session (choose a new --out folder)");
   std::vector<std::unique_ptr<CamState>> st;

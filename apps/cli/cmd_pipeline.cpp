@@ -46,14 +46,21 @@ void AddDetectOptions(CLI::App* app, DetectOptions* o) {
       ->capture_default_str();
 }
 
+// Centroids of one camera (camera -1: of all) over every frame.
+size_t CountCentroids(const Detections& det, int camera = -1) {
+  size_t n = 0;
+  for (const auto& f : det.frames)
+    for (int c = 0; c < det.num_cameras; ++c)
+      if (camera < 0 || c == camera) n += f[size_t(c)].size();
+  return n;
+}
+
 // A camera that gave no centroid at all is named: a wrong threshold, a lens cap, or
 // 16-bit frames holding 12-bit values (`peak` is each camera's brightest pixel seen).
 void WarnCamerasWithoutDetections(const Detections& det, const SessionInfo& info,
                                   const std::vector<std::pair<int, int>>& peak, const DetectOptions& o) {
   for (int c = 0; c < det.num_cameras; ++c) {
-    size_t n = 0;
-    for (const auto& f : det.frames) n += f[size_t(c)].size();
-    if (n > 0) continue;
+    if (CountCentroids(det, c) > 0) continue;
     std::string w = "camera '" + info.cameras[size_t(c)] + "' gave no detections in any frame";
     if (size_t(c) < peak.size() && peak[size_t(c)].second > 0) {
       const auto [value, bits] = peak[size_t(c)];
@@ -205,8 +212,7 @@ Runner SetupDetect(CLI::App* app) {
 void WarnCamerasOutsideTheResult(const Detections& det, const MarkerTrajectories& m, const SessionInfo& info,
                                  const std::string& rig_path) {
   for (int c = 0; c < det.num_cameras && c < 32; ++c) {
-    size_t seen = 0;
-    for (const auto& f : det.frames) seen += f[size_t(c)].size();
+    const size_t seen = CountCentroids(det, c);
     if (seen < 20) continue;
     const bool used = std::any_of(m.cameras.begin(), m.cameras.end(), [&](uint32_t mask) { return (mask >> c) & 1u; });
     if (!used)
@@ -302,10 +308,7 @@ Runner SetupReconstruct(CLI::App* app) {
       det = DetectSessionFrames(a->session, info, a->d, a->o.threads, &rig, rig_path);
       WriteDetectionsCsv(dpath, det, info);
     }
-    size_t centroids = 0;
-    for (const auto& f : det.frames)
-      for (const auto& c : f) centroids += c.size();
-    if (centroids == 0)
+    if (CountCentroids(det) == 0)
       throw Error((fs::exists(dpath) ? dpath : a->session) + ": no marker detected in any frame of any camera; nothing to reconstruct");
     MarkerSet ms;
     Skeleton sk;
