@@ -594,6 +594,12 @@ class StructureLabeller {
 
   // Labels of the candidates (marker-set index per track, -1 for none).
   std::vector<int> Run(LabelSummary* s);
+  // Takes the labels the tracks already hold (from the start-up fit and what was carried
+  // from it) as the match instead of Run's: a segment with a labelled candidate is
+  // matched, posed over the window from its labelled markers and the joint it shares with
+  // its parent, at the subject size their same-segment distances give. Reacquire and
+  // Resume can then label what returns after an occlusion. Returns the segments matched.
+  int Adopt();
   int window_start() const { return w0_; }
   // Each label's position at the reference frame (measured, or from its segment's pose;
   // NaN when neither), and that frame.
@@ -1085,6 +1091,60 @@ std::vector<int> StructureLabeller::Run(LabelSummary* s) {
   return out;
 }
 
+int StructureLabeller::Adopt() {
+  const int J = skel_.num_joints();
+  Reset();
+  std::vector<int> cand_of(tracks_.size(), -1);
+  for (size_t c = 0; c < cand_.size(); ++c) cand_of[cand_[c]] = static_cast<int>(c);
+  for (size_t i = 0; i < tracks_.size(); ++i) {
+    const int l = tracks_[i].label, c = cand_of[i];
+    if (l < 0 || c < 0 || label_cand_[l] >= 0) continue;
+    label_cand_[l] = c;
+    taken_[c] = 1;
+  }
+  // The subject's size: the median of its same-segment distances over the template's.
+  std::vector<double> ratio;
+  const int N = static_cast<int>(cand_.size());
+  for (int a = 0; a < nl_; ++a)
+    for (int b = a + 1; b < nl_; ++b) {
+      if (seg_of_[a] < 0 || seg_of_[a] != seg_of_[b] || label_cand_[a] < 0 || label_cand_[b] < 0) continue;
+      const PairStat& p = pair_[size_t(label_cand_[a]) * N + label_cand_[b]];
+      const double d = (tmpl_[a] - tmpl_[b]).norm();
+      if (p.n >= 3 && d > 0) ratio.push_back(p.mean / d);
+    }
+  scale_ = ratio.empty() ? 1.0 : std::clamp(Median(ratio), o_.min_scale, o_.max_scale);
+  const auto pick_of = [&](int j) {
+    std::vector<int> pick;
+    for (int l : seg_labels_[j]) pick.push_back(label_cand_[l]);
+    return pick;
+  };
+  const auto apply = [&](int j, int nb) {
+    const std::vector<int> pick = pick_of(j);
+    pose_[j].assign(frames_.size(), Pose{});
+    bool any = false;
+    for (size_t fi = 0; fi < frames_.size(); ++fi) {
+      pose_[j][fi] = FitFrame(j, nb, pick, static_cast<int>(fi)).pose;
+      any |= pose_[j][fi].valid;
+    }
+    if (any) state_[j] = 1;
+  };
+  // Parents first, each held by the joint with its parent where that is posed; then the
+  // segments left unposed (too few markers of their own) from a posed child.
+  for (int j = 0; j < J; ++j) {
+    const std::vector<int> pick = pick_of(j);
+    if (std::none_of(pick.begin(), pick.end(), [](int c) { return c >= 0; })) continue;
+    const int p = skel_.joints[j].parent;
+    apply(j, p >= 0 && state_[p] == 1 ? p : -1);
+  }
+  for (int j = J - 1; j >= 0; --j) {
+    const std::vector<int> pick = pick_of(j);
+    if (state_[j] == 1 || std::none_of(pick.begin(), pick.end(), [](int c) { return c >= 0; })) continue;
+    for (int k = 0; k < J && state_[j] != 1; ++k)
+      if (skel_.joints[k].parent == j && state_[k] == 1) apply(j, k);
+  }
+  return static_cast<int>(std::count(state_.begin(), state_.end(), 1));
+}
+
 std::vector<Eigen::Vector3d> StructureLabeller::Places() const {
   const int F = static_cast<int>(frames_.size());
   std::vector<Eigen::Vector3d> place(nl_);
@@ -1436,7 +1496,15 @@ MarkerTrajectories LabelTracks(std::vector<Track>* tracks_in, int num_frames, do
     // From the structure, a neighbour's motion is not trusted (the markers the window
     // did not see are the ones hardest to follow).
     s.relabelled_tracks += Propagate(&tracks, num_frames, prop_from, ref, same_segment, nl, o.gate, !s.structure);
-    if (s.structure) {
+    // After an accepted start-up fit, its labels are the structure's match: segments posed
+    // from them label what returns after an occlusion where a segment keeps fewer than
+    // three markers in view (which the rigid prediction above needs).
+    if (!s.structure) {
+      sl = std::make_unique<StructureLabeller>(tracks, num_frames, fps, ms, skel, o);
+      if (sl->Adopt() == 0) sl.reset();
+      for (int n = 1, pass = 0; sl && n > 0 && pass < 20; ++pass) s.relabelled_tracks += n = sl->Reacquire(&tracks, num_frames);
+    }
+    if (sl) {
       s.relabelled_tracks += sl->Resume(&tracks, num_frames);
       // The structure window need not open the take: labels are carried backwards too,
       // over the tracks reversed in time.

@@ -9,7 +9,9 @@
 // template's, the trunk first, then segment by segment across the joints, each joint
 // holding the child to its parent; only unambiguous matches are kept. A trajectory that
 // starts later takes the label of a missing marker whose position, predicted from the
-// labelled markers of its segment (or its nearest labelled neighbour), lies within a gate.
+// labelled markers of its segment (or its nearest labelled neighbour), lies within a gate;
+// then, after either start, from the segments posed frame by frame from their labelled
+// markers and joints: by a trajectory's whole course, and by its first and last points.
 #pragma once
 #include <string>
 #include <vector>

@@ -241,6 +241,38 @@ TEST(LabelFromStructure, TPoseTakesStillUseTheTemplateFit) {
   EXPECT_EQ(c.correct, 41);
 }
 
+// The same after an accepted start-up fit: the synthetic walk from its T-pose, every
+// marker hidden once or twice for 10 to 40 frames after the first second. Measured:
+// 96.3-97.3 % of the samples labelled over seeds 1-3, none wrong (94.1-100 % over seeds
+// 1-12, one track wrong in seeds 8 and 11; 77.0-81.5 % over seeds 1-3 when only the rigid
+// prediction and the nearest neighbour carried an accepted fit's labels).
+constexpr double kMinLabelledShareAfterOcclusionsFromTheFit = 0.9;
+
+TEST(LabelFromStructure, LabelsReturnAfterOcclusionsFromTheTemplateFit) {
+  const Skeleton skel = BuiltinSkeleton();
+  const MarkerSet ms = BuiltinMarkerSet();
+  synth::PerformanceOptions po;
+  po.seconds = 5.0;
+  const MarkerTrajectories walk = synth::MarkerTrajectoriesOf(skel, ms, synth::MakePerformance(skel, po));
+  for (uint32_t seed = 1; seed <= 3; ++seed) {
+    SCOPED_TRACE(seed);
+    MarkerTrajectories mt = walk;
+    std::mt19937 rng(seed);
+    testing::HideMarkers(&mt, static_cast<int>(kFps), &rng);
+    std::vector<int> truth;
+    std::vector<Track> tracks = TracksOf(mt, seed, &truth);
+    LabelSummary s;
+    LabelTracks(&tracks, mt.num_frames, kFps, ms, skel, LabelOptions{}, &s);
+    EXPECT_TRUE(s.fit_accepted);
+    const LabelCount c = Count(tracks, truth);
+    std::printf("from the fit, seed %u: %d tracks labelled correctly, %d wrongly, %d unlabelled; %.1f %% of the "
+                "samples labelled\n", seed, c.correct, c.wrong, c.unlabelled,
+                100.0 * c.correct_samples / std::max<long>(1, c.samples));
+    EXPECT_EQ(c.wrong, 0);
+    EXPECT_GE(c.correct_samples, kMinLabelledShareAfterOcclusionsFromTheFit * c.samples);
+  }
+}
+
 TEST(LabelFromStructure, AMarkerSetOfPartOfTheMarkersWornLabelsThoseMarkers) {
   // A full suit worn, a set of its first 20 markers (pelvis, legs, CLAV, STRN) given:
   // its centroid is far below the suit's, yet its T-pose fit is found and its markers

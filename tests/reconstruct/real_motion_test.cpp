@@ -159,9 +159,10 @@ TEST(RealMotion, Cmu85_02ExcerptLabelledWithTheSubject) {
 
 // Labels that return after occlusions, on real motion: every marker of the recorded take
 // hidden once or twice for 10 to 40 frames at random after the first second, the
-// trajectories (split at the gaps, shuffled) labelled with the subject. Measured: no
-// label wrong, 92.4-100 % of the samples labelled over seeds 1-3 (92.4-100 % over seeds
-// 1-8; 58.1-59.9 % before resumed trajectories were labelled at their first point).
+// trajectories (split at the gaps, shuffled) labelled with the subject, whose start-up
+// fit is accepted. Measured: no label wrong, 90.8-96.3 % of the samples labelled over
+// seeds 1-3 (90.8-98.2 % over seeds 1-12, one wrist track wrong in seeds 8 and 12;
+// 65.4-69.3 % before an accepted fit's labels were resumed from the posed segments).
 constexpr double kMinLabelledShareAfterOcclusions85 = 0.9;
 
 TEST(RealMotion, Cmu85_02OcclusionsLabelledWithTheSubject) {

@@ -127,9 +127,11 @@ TEST(IK, PlacesMarkersAndFitsBonesOfASubjectTheSkeletonDoesNotMatch) {
   EXPECT_LT(angle_after, kPlacedAngleDeg);
   EXPECT_LT(angle_after, angle_before);
   // Bone directions are the skeleton's: the rest pose keeps its shape.
-  for (int j = 1; j < tmpl.num_joints(); ++j)
-    if (tmpl.joints[j].offset.norm() > 0)
+  for (int j = 1; j < tmpl.num_joints(); ++j) {
+    if (tmpl.joints[j].offset.norm() > 0) {
       EXPECT_LT((fitted.joints[j].offset.normalized() - tmpl.joints[j].offset.normalized()).norm(), 1e-12);
+    }
+  }
 }
 
 // A subject the built-in body fits (exact markers): the first pass is kept as it is.
