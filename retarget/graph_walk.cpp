@@ -199,7 +199,7 @@ class Walker {
     Precompute();
   }
 
-  Motion Run(WalkSummary* sum) {
+  Motion Run(WalkSummary* sum, const std::function<void(long, long)>& progress) {
     const auto t0 = std::chrono::steady_clock::now();
     const double ft = g_.frame_time();
     const int target = std::max(1, static_cast<int>(std::lround(opt_.seconds / ft)));
@@ -230,6 +230,7 @@ class Walker {
         node_ = edge.to;
         committed += edge.frames;
       }
+      if (progress) progress(std::min(out_.num_frames, target), target);
     }
     // Trim to the requested length.
     out_.num_frames = target;
@@ -636,12 +637,13 @@ TransitionJumpSummary MeasureTransitionJumps(const MotionGraph& g) {
   return s;
 }
 
-Motion WalkMotionGraph(const MotionGraph& g, const WalkOptions& opt, WalkSummary* summary) {
+Motion WalkMotionGraph(const MotionGraph& g, const WalkOptions& opt, WalkSummary* summary,
+                       const std::function<void(long, long)>& progress) {
   std::string err;
   if (!opt.IsValid(&err)) throw Error("walk: " + err);
   if (g.clips.empty()) throw Error("walk: the graph has no clips");
   Walker w(g, opt);
-  return w.Run(summary);
+  return w.Run(summary, progress);
 }
 
 }  // namespace mocap::graph

@@ -18,6 +18,7 @@
 #pragma once
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -56,8 +57,10 @@ struct WalkSummary {
   double search_seconds = 0;
 };
 
-// Throws Error for an unusable graph (no component) or path.
-Motion WalkMotionGraph(const MotionGraph& g, const WalkOptions& opt, WalkSummary* summary = nullptr);
+// Throws Error for an unusable graph (no component) or path. `progress` (optional) is
+// told the frames written so far and the frames asked for, after each search step.
+Motion WalkMotionGraph(const MotionGraph& g, const WalkOptions& opt, WalkSummary* summary = nullptr,
+                       const std::function<void(long done, long total)>& progress = {});
 
 // Every transition of a graph played on its own (A's frame a-1, the blend, B's frame
 // b+k, feet not locked: that moves the root, not the joints), measured as above.

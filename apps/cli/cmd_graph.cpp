@@ -5,6 +5,7 @@
 #include <cmath>
 #include <iostream>
 #include <limits>
+#include <memory>
 #include <sstream>
 
 #include "apps/cli/command.h"
@@ -188,7 +189,12 @@ Runner SetupWalk(CLI::App* app) {
     Validate(w, "graph walk");
     const graph::MotionGraph g = graph::LoadMotionGraph(a->graph);
     graph::WalkSummary s;
-    const Motion m = graph::WalkMotionGraph(g, w, &s);
+    std::unique_ptr<Progress> bar;
+    const Motion m = graph::WalkMotionGraph(g, w, &s, [&](long done, long total) {
+      if (!bar) bar = std::make_unique<Progress>("walking", total);
+      bar->Update(done);
+    });
+    if (bar) bar->Done();
     edit::MotionFileOptions fo;
     fo.units_per_metre = ParseUnitsPerMetre(a->units);
     fo.up = ParseUp(a->up);

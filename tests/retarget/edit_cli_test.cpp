@@ -164,6 +164,8 @@ TEST(GraphCli, BuildInfoWalk) {
   ASSERT_EQ(RunCli("graph walk " + dir / "g.json --seconds 8 --path " + dir / "path.txt --out " + dir / "o.bvh", &log), 0)
       << log;
   EXPECT_EQ(ReadBvh(dir / "o.bvh").motion.num_frames, 8 * 120);
+  // The search shows its progress (stderr is not a terminal here: a line per step of 10 %).
+  EXPECT_NE(log.find("walking 100%"), std::string::npos) << log;
   EXPECT_EQ(RunCli("graph walk " + dir / "g.json --seconds -1 --out " + dir / "o.bvh", &log), 2) << log;
 }
 
