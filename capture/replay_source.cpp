@@ -2,6 +2,7 @@
 #include "capture/replay_source.h"
 
 #include <chrono>
+#include <cmath>
 #include <thread>
 
 #include "capture/session_frames.h"
@@ -19,7 +20,7 @@ class ReplaySource : public CameraSource {
     for (size_t i = 0; i < frames_.cameras().size(); ++i)
       if (frames_.cameras()[i] == camera) cam_ = int(i);
     if (cam_ < 0) throw Error(dir + ": no camera named '" + camera + "' in session.json");
-    fps_ = frames_.info().fps;
+    fps_ = recorded_fps_ = frames_.info().fps;
     info_.interface = "replay";
     info_.id = "replay:" + dir + ":" + camera;
     info_.address = dir;
@@ -49,6 +50,9 @@ class ReplaySource : public CameraSource {
   void SetPixelFormat(const std::string&) override {
     throw Error(info_.id + ": a recording has a fixed pixel format");
   }
+  // Played as fast as asked for unless real time: then the recorder holds it once warm,
+  // as an unpaced synthetic camera, so that it keeps step with the other cameras.
+  bool Paced() const override { return realtime_; }
   bool HasTrigger(TriggerMode m) override { return m == TriggerMode::kFreeRun; }
   void SetTrigger(TriggerMode m, const std::string&) override {
     if (m != TriggerMode::kFreeRun) throw Error(info_.id + ": a recording cannot be triggered");
@@ -84,17 +88,48 @@ class ReplaySource : public CameraSource {
     }
     // PNG frames carry no timestamps: the nominal time of their index stands in.
     f->frame_id = m.frame_id;
-    f->device_time_ns = m.device_time_ns ? m.device_time_ns : uint64_t(next_ * 1e9 / fps_);
-    f->host_time_ns = m.host_time_ns ? m.host_time_ns : HostNowNs();
+    f->device_time_ns = m.device_time_ns ? Paced(m.device_time_ns, &device_ref_) : uint64_t(next_ * 1e9 / fps_);
+    f->host_time_ns = m.host_time_ns ? Paced(m.host_time_ns, &HostRef()) : HostNowNs();
     ++next_;
     return GrabStatus::kFrame;
   }
 
  private:
+  // A recorded time at the playback pace: its distance from `ref` (set by the first time
+  // given, when unset) scaled by the recorded rate over the playback rate. Unchanged at
+  // the recorded rate.
+  uint64_t Paced(uint64_t t, uint64_t* ref) const {
+    if (fps_ == recorded_fps_ || !(recorded_fps_ > 0)) return t;
+    if (*ref == 0) *ref = t;
+    const double d = (double(int64_t(t - *ref))) * (recorded_fps_ / fps_);
+    return uint64_t(int64_t(*ref) + std::llround(d));
+  }
+  // The host times of every camera of the session are paced about one instant, the
+  // recorded host time of the first frame of its first camera that has one, so that
+  // simultaneous frames stay simultaneous.
+  uint64_t& HostRef() {
+    if (host_ref_ == 0) {
+      for (int c = 0; c < int(frames_.cameras().size()) && host_ref_ == 0; ++c)
+        for (int k = 0; k < frames_.frame_count(); ++k) {
+          if (!frames_.Has(c, k)) continue;
+          FrameMeta m;
+          try {
+            frames_.Read(c, k, &m);
+          } catch (const Error&) {
+            continue;
+          }
+          host_ref_ = m.host_time_ns;
+          break;
+        }
+    }
+    return host_ref_;
+  }
+
   SessionFrames frames_;
   bool realtime_;
   int cam_ = -1;
-  double fps_ = 0;
+  double fps_ = 0, recorded_fps_ = 0;
+  uint64_t device_ref_ = 0, host_ref_ = 0;
   CameraInfo info_;
   int next_ = 0;
   std::chrono::steady_clock::time_point start_;

@@ -133,6 +133,55 @@ class StallingSource : public CameraSource {
   bool stopped_ = false;
 };
 
+// A recorded session recorded again from its replay, at its own rate, twice it and half
+// it: each replayed camera is held once warm (it plays as fast as asked for), so every
+// frame the recording asks for is there, in order, none missing, doubled or out of sync;
+// its timestamps are paced at the new rate.
+TEST(RecordSynth, AReplayIsRecordedWholeAtAnyFrameRate) {
+  TempDir d("replay-rate");
+  const std::string take = d / "take";
+  {
+    auto cams = SynthCameras(3, /*realtime=*/false);
+    RecordOptions o;
+    o.fps = 30;
+    o.seconds = 1;
+    ASSERT_EQ(Record(take, cams, o).ended, "complete");
+  }
+  const SessionInfo recorded = ReadSessionInfo(take);
+  for (const double fps : {30.0, 60.0, 15.0}) {
+    SCOPED_TRACE(fps);
+    const std::string again = d / ("again-" + std::to_string(int(fps)));
+    std::vector<std::unique_ptr<CameraSource>> cams;
+    for (const std::string& c : recorded.cameras) cams.push_back(OpenReplayCamera(take, c, /*realtime=*/false));
+    RecordOptions o;
+    o.fps = fps;
+    o.seconds = 20 / fps;  // 20 frames of the 30 recorded, whatever the rate
+    const RecordSummary s = Record(again, cams, o);
+    ASSERT_EQ(s.ended, "complete") << s.message;
+    ASSERT_EQ(s.frame_count, 20);
+    for (const CameraReport& c : s.cameras) {
+      EXPECT_EQ(c.status, "ok") << c.name;
+      EXPECT_EQ(c.written, 20) << c.name;
+      EXPECT_EQ(c.missing + c.duplicates + c.out_of_sync + c.device_gaps, 0) << c.name;
+    }
+    // Consecutive recorded frames, the same ones for every camera, at the new pace.
+    const SessionFrames frames(again);
+    for (int c = 0; c < int(recorded.cameras.size()); ++c) {
+      FrameMeta first, m, prev;
+      frames.Read(c, 0, &first);
+      for (int k = 0; k < 20; ++k) {
+        frames.Read(c, k, &m);
+        EXPECT_EQ(m.frame_id, first.frame_id + k) << c << " " << k;
+        if (k > 0) EXPECT_NEAR(double(m.device_time_ns - prev.device_time_ns) * 1e-9, 1 / fps, 1e-6) << c << " " << k;
+        prev = m;
+      }
+      FrameMeta cam0;
+      frames.Read(0, 0, &cam0);
+      EXPECT_EQ(first.frame_id, cam0.frame_id) << c;
+    }
+  }
+}
+
 TEST(RecordSynth, CameraThatStopsIsReportedAndTheOthersGoOn) {
   TempDir d("rec-stall");
   const std::string session = d / "take";
