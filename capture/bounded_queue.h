@@ -32,6 +32,26 @@ class BoundedQueue {
     return true;
   }
 
+  // Waits for room instead of refusing; false (item untouched) when closed or when
+  // `give_up` (asked every 50 ms while waiting) says so.
+  template <typename GiveUp>
+  bool PushWaiting(T&& item, size_t cost, GiveUp give_up) {
+    {
+      std::unique_lock<std::mutex> lock(mu_);
+      const auto room = [&] { return closed_ || (q_.size() < max_items_ && (cost_ + cost <= max_cost_ || q_.empty())); };
+      while (!room()) {
+        space_.wait_for(lock, std::chrono::milliseconds(50), room);
+        if (!room() && give_up()) return false;
+      }
+      if (closed_) return false;
+      q_.push_back({std::move(item), cost});
+      cost_ += cost;
+      peak_items_ = std::max(peak_items_, q_.size());
+    }
+    cv_.notify_one();
+    return true;
+  }
+
   // Waits up to `timeout` for an item; nullopt on timeout or when closed and empty.
   std::optional<T> Pop(std::chrono::milliseconds timeout) {
     std::unique_lock<std::mutex> lock(mu_);
@@ -40,6 +60,7 @@ class BoundedQueue {
     Slot s = std::move(q_.front());
     q_.pop_front();
     cost_ -= s.cost;
+    space_.notify_one();
     return std::move(s.item);
   }
 
@@ -50,6 +71,7 @@ class BoundedQueue {
       closed_ = true;
     }
     cv_.notify_all();
+    space_.notify_all();
   }
   bool closed_and_empty() const {
     std::lock_guard<std::mutex> lock(mu_);
@@ -70,7 +92,7 @@ class BoundedQueue {
     size_t cost;
   };
   mutable std::mutex mu_;
-  std::condition_variable cv_;
+  std::condition_variable cv_, space_;
   std::deque<Slot> q_;
   size_t max_items_, max_cost_, cost_ = 0, peak_items_ = 0;
   bool closed_ = false;

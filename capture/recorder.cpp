@@ -314,6 +314,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
         continue;
       }
       const GrabStatus g = cam.Grab(fp.get(), 100, &err);
+      if (g == GrabStatus::kFrame) fp->received_ns = HostNowNs();
       if (g == GrabStatus::kFrame) {
         pending = true;
         s.latest_time_ns = fp->host_time_ns;
@@ -332,6 +333,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     while (started && !external_stop() && !s.excluded) {
       if (!pending) {
         const GrabStatus g = cam.Grab(fp.get(), 100, &err);
+      if (g == GrabStatus::kFrame) fp->received_ns = HostNowNs();
         const auto now = Clock::now();
         if (g == GrabStatus::kTimeout) {
           if (now - last_seen > stall) {
@@ -382,7 +384,12 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
       fp = pool.Get();  // the next Grab fills another buffer; this one is shared
       if (opt.live) {
         Item shared = it;
-        if (!live_queue.TryPush(std::move(shared), bytes)) ++r.live_dropped;
+        // A camera on a virtual clock (unpaced) loses nothing by waiting for the live
+        // path, so it waits rather than have its frames refused.
+        const bool pushed = paced ? live_queue.TryPush(std::move(shared), bytes)
+                                  : live_queue.PushWaiting(std::move(shared), bytes,
+                                                           external_stop);
+        if (!pushed) ++r.live_dropped;
       }
       if (opt.store_frames && !queue.TryPush(std::move(it), bytes)) ++r.dropped_queue;
       last_written_frame = m.frame;

@@ -44,6 +44,10 @@ struct Frame {
   int64_t frame_id = 0;         // the camera's frame counter (gaps = frames it lost)
   uint64_t device_time_ns = 0;  // the camera's own timestamp
   uint64_t host_time_ns = 0;    // CLOCK_REALTIME when the host received it
+  // CLOCK_REALTIME when the recorder took it from the source (0: not recorded). The same
+  // as host_time_ns but for the driver's hand-over, except for a source on a virtual
+  // clock (an unpaced synthetic camera or replay), whose host times are not the host's.
+  uint64_t received_ns = 0;
 };
 
 enum class GrabStatus { kFrame, kTimeout, kEnd, kError };

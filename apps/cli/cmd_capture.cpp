@@ -235,6 +235,7 @@ Runner SetupRecord(CLI::App* app) {
     for (const auto& c : cams) all_synth = all_synth && c->info().interface == "synthetic";
 
     std::unique_ptr<LivePipeline> live;
+    size_t markerset_size = 0;
     if (a->live) {
       std::vector<std::string> names = o.names;
       for (size_t i = names.size(); i < cams.size(); ++i) names.push_back("cam" + std::to_string(i));
@@ -244,10 +245,11 @@ Runner SetupRecord(CLI::App* app) {
         RequireFile(a->markerset, "marker set");
         ms = ReadMarkerSetJson(a->markerset);
       }
+      markerset_size = ms.markers.size();
       LiveOptions lo = a->lo;
-      // Unpaced synthetic cameras render at their own speed and drift apart; waiting for
-      // all of them costs no recording time.
-      if (a->synth_fast) lo.reorder_frames = 10000;
+      // Unpaced cameras (synthetic ones with --synth-fast, replays) deliver at their own
+      // speed and drift apart; waiting for all of them costs no recording time.
+      if (std::any_of(cams.begin(), cams.end(), [](const auto& c) { return !c->Paced(); })) lo.reorder_frames = 10000;
       live = std::make_unique<LivePipeline>(rig, o.fps, ms, BuiltinSkeleton(), lo);
       o.live = live->Callback();
       Validate(o, "capture record");
@@ -285,6 +287,24 @@ Runner SetupRecord(CLI::App* app) {
                   (long long)ls.labelled, (long long)ls.osc_bundles, ls.start.tpose_frame,
                   ls.detect_seconds, ls.reconstruct_seconds, ls.latency_ms_median,
                   ls.latency_ms_max, markers.c_str());
+      // Nothing labelled is said, with why, not left to a count of zero.
+      if (ls.frames_reconstructed == 0) {
+        std::cerr << "warning: live: no frame was reconstructed (no camera frame reached the live path)\n";
+      } else if (ls.points == 0) {
+        std::cerr << "warning: live: no marker was triangulated: check --threshold and that --rig is "
+                     "the cameras' calibration\n";
+      } else if (ls.labelled == 0) {
+        char fit[96] = "";
+        if (ls.start.fit_fraction > 0)
+          std::snprintf(fit, sizeof(fit), " (%.0f %% of its markers found, %.1f mm RMS)", 100 * ls.start.fit_fraction,
+                        1000 * ls.start.tpose_fit_rms);
+        char seen[96];
+        std::snprintf(seen, sizeof(seen), "; %.1f points a frame were triangulated, for a set of %zu markers",
+                      double(ls.points) / double(ls.frames_reconstructed), markerset_size);
+        std::cerr << "warning: live: no marker was labelled: the first " << a->lo.label.search_seconds
+                  << " s held no pose the marker set fits" << fit << seen << "; " << markers
+                  << " holds the markers unlabelled\n";
+      }
     }
 
     if (all_synth) {

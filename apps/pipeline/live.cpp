@@ -134,6 +134,7 @@ void LivePipeline::OnFrame(int camera, int64_t frame, const capture::Frame& f) {
     p.centroids[size_t(camera)] = std::move(c);
     ++p.count;
     p.host_time_ns = std::max(p.host_time_ns, f.host_time_ns);
+    p.received_ns = std::max(p.received_ns, f.received_ns ? f.received_ns : f.host_time_ns);
     max_seen_ = std::max(max_seen_, frame);
     // Hand over, in frame order, every index that is complete or given up on.
     while (!pending_.empty()) {
@@ -172,7 +173,7 @@ void LivePipeline::ReconstructLoop() {
   labeller_.Finish(&out);
   for (const LabelledFrame& lf : out) {
     const auto h = host_times_.find(lf.frame);
-    Send(lf, h == host_times_.end() ? 0 : h->second);
+    Send(lf, h == host_times_.end() ? Times{} : h->second);
     if (h != host_times_.end()) host_times_.erase(h);
   }
   std::lock_guard<std::mutex> lock(mu_);
@@ -193,7 +194,7 @@ void LivePipeline::Process(int64_t frame, Pending&& p) {
   std::vector<Point3D> pts;
   matcher_.Match(p.centroids, predictions_, &pts);
   tracker_.Add(int(frame), pts);
-  host_times_[frame] = p.host_time_ns;
+  host_times_[frame] = Times{p.host_time_ns, p.received_ns};
   std::vector<LabelledFrame> out;
   labeller_.Add(int(frame), pts, &out);
   {
@@ -205,12 +206,13 @@ void LivePipeline::Process(int64_t frame, Pending&& p) {
   }
   for (const LabelledFrame& lf : out) {
     const auto h = host_times_.find(lf.frame);
-    Send(lf, h == host_times_.end() ? 0 : h->second);
+    Send(lf, h == host_times_.end() ? Times{} : h->second);
     if (h != host_times_.end()) host_times_.erase(h);
   }
 }
 
-void LivePipeline::Send(const LabelledFrame& lf, uint64_t host_time_ns) {
+void LivePipeline::Send(const LabelledFrame& lf, Times times) {
+  const uint64_t host_time_ns = times.host_time_ns;
   const int nl = lf.num_labelled();
   if (osc_) {
     lo_address a = static_cast<lo_address>(osc_);
@@ -256,8 +258,9 @@ void LivePipeline::Send(const LabelledFrame& lf, uint64_t host_time_ns) {
     ++sum_.osc_bundles;
     sum_.osc_errors += rc < 0;
   }
-  if (host_time_ns) {
-    const double ms = (double(capture::HostNowNs()) - double(host_time_ns)) * 1e-6;
+  if (times.received_ns) {
+    // From the recorder taking the frame (the latest camera's) to its markers going out.
+    const double ms = (double(capture::HostNowNs()) - double(times.received_ns)) * 1e-6;
     latencies_ms_.push_back(ms);
   }
   {

@@ -64,7 +64,7 @@ struct LiveSummary {
   int64_t osc_errors = 0;          // sends that failed
   double detect_seconds = 0;       // CPU time in detection, summed over threads
   double reconstruct_seconds = 0;  // correspondence + triangulation + labelling
-  double latency_ms_median = 0;    // frame host time to OSC send (live cameras only)
+  double latency_ms_median = 0;    // the recorder taking the frame to OSC send (host clock)
   double latency_ms_max = 0;
   LabelSummary start;              // the labelled start (T-pose fit)
   nlohmann::json ToJson() const;
@@ -104,10 +104,14 @@ class LivePipeline {
     std::vector<char> have;
     int count = 0;
     uint64_t host_time_ns = 0;  // latest of the cameras' host times
+    uint64_t received_ns = 0;   // latest of the times the recorder took them (real clock)
   };
   void ReconstructLoop();
   void Process(int64_t frame, Pending&& p);
-  void Send(const LabelledFrame& lf, uint64_t host_time_ns);
+  struct Times {
+    uint64_t host_time_ns = 0, received_ns = 0;
+  };
+  void Send(const LabelledFrame& lf, Times t);
 
   Rig rig_;
   double fps_;
@@ -133,7 +137,7 @@ class LivePipeline {
   int64_t run_ = -1;      // the run of kMatchRunFrames the tracker is in
   std::vector<Eigen::Vector3d> predictions_;
   std::vector<LabelledFrame> frames_;
-  std::map<int64_t, uint64_t> host_times_;  // frames waiting in the labeller's buffer
+  std::map<int64_t, Times> host_times_;  // frames waiting in the labeller's buffer
   std::vector<double> latencies_ms_;
   void* osc_ = nullptr;  // lo_address
   std::thread thread_;

@@ -204,6 +204,11 @@ TEST_F(LiveRecording, RecordsCentroidsOnlyAndEveryFrame) {
   EXPECT_EQ(s.frames_incomplete, 0);
   EXPECT_EQ(s.frames_late, 0);
   EXPECT_GE(s.start.tpose_frame, 0);
+  // Latency runs on the host's clock from the recorder taking a frame, also for these
+  // cameras on a virtual clock (from their timestamps it came out negative).
+  std::printf("latency median %.1f ms, max %.1f ms\n", s.latency_ms_median, s.latency_ms_max);
+  EXPECT_GT(s.latency_ms_median, 0.0);
+  EXPECT_GE(s.latency_ms_max, s.latency_ms_median);
   // Unpaced cameras wait once warm (three frames each) for the slower ones, so the take
   // starts at their third, last warm-up frame, in the performance's opening T-pose
   // (0.3 s), however long the slowest took to start: before, the fast ones ran on, and

@@ -172,7 +172,9 @@ TEST(RecordSynth, AReplayIsRecordedWholeAtAnyFrameRate) {
       for (int k = 0; k < 20; ++k) {
         frames.Read(c, k, &m);
         EXPECT_EQ(m.frame_id, first.frame_id + k) << c << " " << k;
-        if (k > 0) EXPECT_NEAR(double(m.device_time_ns - prev.device_time_ns) * 1e-9, 1 / fps, 1e-6) << c << " " << k;
+        if (k > 0) {
+          EXPECT_NEAR(double(m.device_time_ns - prev.device_time_ns) * 1e-9, 1 / fps, 1e-6) << c << " " << k;
+        }
         prev = m;
       }
       FrameMeta cam0;
@@ -244,6 +246,29 @@ TEST(RecordSynth, SlowLiveConsumerDropsAreCountedAndTheRecordingIsWhole) {
   }
   EXPECT_GT(live_dropped, 0);
   EXPECT_EQ(got + live_dropped, 100 - s.cameras[0].device_gaps - s.cameras[1].device_gaps);
+}
+
+// The same slow consumer behind cameras on a virtual clock (unpaced): they wait for the
+// live path instead of having their frames refused, so it is given every frame.
+TEST(RecordSynth, SlowLiveConsumerBehindUnpacedCamerasIsGivenEveryFrame) {
+  TempDir d("rec-live-unpaced");
+  auto cams = SynthCameras(2, /*realtime=*/false, "ring:2:160x128");
+  RecordOptions o;
+  o.fps = 100;
+  o.seconds = 0.2;
+  o.live_queue_frames = 2;
+  std::atomic<int> got{0};
+  o.live = [&](int, int64_t, const Frame&) {
+    usleep(5000);
+    ++got;
+  };
+  const RecordSummary s = Record(d / "take", cams, o);
+  ASSERT_EQ(s.ended, "complete") << s.message;
+  for (const CameraReport& c : s.cameras) {
+    EXPECT_EQ(c.written, 20) << c.name;
+    EXPECT_EQ(c.live_dropped, 0) << c.name;
+  }
+  EXPECT_EQ(got, 40);
 }
 
 TEST(RecordSynth, FullDiskEndsTheRecordingWithASession) {

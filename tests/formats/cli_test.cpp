@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 
 #include "core/fileio.h"
 #include "formats/bvh.h"
@@ -195,6 +196,36 @@ TEST(Cli, ReconstructRefusesToWriteOverTheSession) {
   r = RunCli("reconstruct " + tmp / "s --out " + tmp / "m.c3d --report " + tmp / "s/session.json");
   EXPECT_EQ(r.status, 2) << r.out;
   EXPECT_EQ(ReadFile(tmp / "s/detections.csv"), before);
+}
+
+TEST(Cli, LiveRecordingThatLabelsNothingSaysWhy) {
+  testing::TempDir tmp("cli-live");
+  // A first take gives the synthetic cameras' rig.
+  Result r = RunCli("capture record --cameras all --synth-rig ring:6 --synth-fast --seconds 0.1 --out " +
+                    tmp / "first");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const std::string live = " --cameras all --synth-rig ring:6 --synth-fast --seconds 0.6 --live --rig " +
+                           tmp / "first/rig.json";
+  // No blob over the threshold: nothing triangulated.
+  r = RunCli("capture record" + live + " --threshold 255 --out " + tmp / "dark");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("warning: live: no marker was triangulated"), std::string::npos) << r.out;
+  // A marker set the performer does not wear: nothing labelled.
+  {
+    std::ofstream f(tmp / "other.json");
+    f << R"({"format": "mocap-markerset/1", "markers": [)"
+         R"({"name": "A", "offset": [1.5, 0, 0], "segment": "Hips"},)"
+         R"({"name": "B", "offset": [0, 1.5, 0], "segment": "Hips"},)"
+         R"({"name": "C", "offset": [0, 0, 1.5], "segment": "Hips"},)"
+         R"({"name": "D", "offset": [-1.5, 0, 0], "segment": "Hips"}]})";
+  }
+  r = RunCli("capture record" + live + " --markerset " + tmp / "other.json --out " + tmp / "other");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("warning: live: no marker was labelled"), std::string::npos) << r.out;
+  // The synthetic performer in its set: labelled, no warning.
+  r = RunCli("capture record" + live + " --out " + tmp / "ok");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_EQ(r.out.find("warning: live"), std::string::npos) << r.out;
 }
 
 }  // namespace
