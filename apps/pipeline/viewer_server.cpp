@@ -477,9 +477,19 @@ int ParseIndex(const std::string& v, const std::string& what) {
   return static_cast<int>(n);
 }
 
+// A query parameter missing or not an index: the request is malformed (400), where an
+// index that names nothing is not found (404).
+struct BadRequest : Error {
+  using Error::Error;
+};
+
 int IntParam(const httplib::Request& req, const char* key) {
-  if (!req.has_param(key)) throw Error(std::string("missing parameter '") + key + "'");
-  return ParseIndex(req.get_param_value(key), std::string("parameter '") + key + "'");
+  if (!req.has_param(key)) throw BadRequest(std::string("missing parameter '") + key + "'");
+  try {
+    return ParseIndex(req.get_param_value(key), std::string("parameter '") + key + "'");
+  } catch (const Error& e) {
+    throw BadRequest(e.what());
+  }
 }
 
 void SendJson(httplib::Response& res, const json& j) {
@@ -528,6 +538,9 @@ ViewerServer::ViewerServer(const ViewerScene& scene, const ViewerOptions& opt)
     try {
       SendJson(res, im->scene.CameraViewJson(ParseIndex(req.matches[1], "session"), IntParam(req, "camera"),
                                              IntParam(req, "frame")));
+    } catch (const BadRequest& e) {
+      res.status = 400;
+      SendJson(res, {{"error", e.what()}});
     } catch (const Error& e) {
       res.status = 404;
       SendJson(res, {{"error", e.what()}});
@@ -545,6 +558,9 @@ ViewerServer::ViewerServer(const ViewerScene& scene, const ViewerOptions& opt)
       res.set_header("X-Height", std::to_string(img.height));
       res.set_content(reinterpret_cast<const char*>(img.data.data()), img.data.size(),
                       "application/octet-stream");
+    } catch (const BadRequest& e) {
+      res.status = 400;
+      SendJson(res, {{"error", e.what()}});
     } catch (const Error& e) {
       res.status = 404;
       SendJson(res, {{"error", e.what()}});

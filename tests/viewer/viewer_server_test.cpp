@@ -173,6 +173,17 @@ TEST(ViewerServer, ServesThePageAndTheJsonOnLoopbackOnly) {
   r = cli.Get("/api/item/7");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 404);
+  // A malformed or missing parameter is a bad request; a well-formed one naming nothing
+  // (item 0 is no session) is not found.
+  for (const char* q : {"/api/session/0/view?camera=x&frame=0", "/api/session/0/view?frame=0",
+                        "/api/session/0/image?camera=0&frame=-1", "/api/session/0/image?camera=0&frame=99999999999"}) {
+    r = cli.Get(q);
+    ASSERT_TRUE(r) << q;
+    EXPECT_EQ(r->status, 400) << q << " " << r->body;
+  }
+  r = cli.Get("/api/session/0/view?camera=0&frame=0");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404) << r->body;
   r = cli.Get("/");
   ASSERT_TRUE(r);
   EXPECT_NE(r->body.find("viewer page"), std::string::npos);
