@@ -318,11 +318,20 @@ Runner SetupReconstruct(CLI::App* app) {
     const MarkerTrajectories m = Reconstruct(rig, det, info.fps, ms, sk, a->o, &s, [&](long d, long) { p.Update(d); });
     p.Done();
     WarnCamerasOutsideTheResult(det, m, info, rig_path);
-    if (s.label.labelled_tracks + s.label.relabelled_tracks == 0 && !ms.markers.empty() && s.tracks > 0)
-      std::cerr << "warning: " << a->session << ": no trajectory matched the marker set '" << ms.name
-                << "' (its T-pose fit found " << FormatNumber(std::round(100 * s.label.fit_fraction)) << "% of "
-                << ms.markers.size() << " markers, " << FormatNumber(std::round(10000 * s.label.tpose_fit_rms) / 10)
-                << " mm RMS): the markers are written unlabelled; is it the marker set worn?\n";
+    if (s.label.labelled_tracks + s.label.relabelled_tracks == 0 && !ms.markers.empty() && s.tracks > 0) {
+      // Why: a fit that was made and missed, or none possible (the fit needs 4 points).
+      std::string why;
+      if (ms.markers.size() < 4)
+        why = "a set of " + std::to_string(ms.markers.size()) + " markers is too small to fit; it needs 4 or more";
+      else if (s.label.fit_fraction > 0)
+        why = "its T-pose fit found " + FormatNumber(std::round(100 * s.label.fit_fraction)) + "% of " +
+              std::to_string(ms.markers.size()) + " markers, " +
+              FormatNumber(std::round(10000 * s.label.tpose_fit_rms) / 10) + " mm RMS";
+      else
+        why = "no frame of the take's start held 4 points to fit it to";
+      std::cerr << "warning: " << a->session << ": no trajectory matched the marker set '" << ms.name << "' (" << why
+                << "): the markers are written unlabelled; is it the marker set worn?\n";
+    }
     WriteMarkers(a->out, m);
     Report rep;
     rep.Add("reconstruct", "frames", s.frames, "count");

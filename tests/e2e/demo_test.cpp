@@ -193,6 +193,13 @@ TEST(Cli, BadSessionsWarnOrFailClearly) {
   const MarkerTrajectories m = ReadC3d(dir / "m.c3d");
   EXPECT_EQ(m.num_frames, 36);
   EXPECT_GE(m.num_markers(), 41);
+  // A marker set too small to fit labels nothing, and says so and why.
+  MarkerSet three = ReadMarkerSetJson((fs::path(s) / "truth" / "markerset.json").string());
+  three.markers.resize(3);
+  WriteMarkerSetJson(dir / "three.json", three);
+  const CliRun t = Cli("reconstruct " + s + " --markerset " + dir / "three.json --out " + dir / "m3.c3d");
+  ASSERT_EQ(t.status, 0) << t.err;
+  EXPECT_NE(t.err.find("(a set of 3 markers is too small to fit; it needs 4 or more)"), std::string::npos) << t.err;
   // The rig without cam7: a clear error naming the rig file and the camera.
   RigFile rf = ReadRigJson((fs::path(s) / "rig.json").string());
   rf.rig.cameras.pop_back();
