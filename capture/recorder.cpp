@@ -24,7 +24,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-constexpr int kWarmupFrames = 3;  // frames each camera delivers before the recording starts
 
 namespace {
 

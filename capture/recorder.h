@@ -19,6 +19,10 @@
 
 namespace mocap::capture {
 
+// Frames each camera delivers before the recording starts; the last of them is the
+// session's frame 0 (so a replay's first kWarmupFrames - 1 frames are not recorded).
+constexpr int kWarmupFrames = 3;
+
 struct RecordOptions {
   double fps = 30.0;               // frame rate set on every camera, frames per second
   double seconds = 5.0;            // length; the session gets round(seconds * fps) frames

@@ -2,6 +2,7 @@
 #include "capture/replay_source.h"
 
 #include <chrono>
+#include <mutex>
 #include <cmath>
 #include <thread>
 
@@ -12,6 +13,19 @@
 namespace mocap::capture {
 
 namespace {
+
+// Replays running at once share one time base, set when the first of them starts: a
+// frame without a recorded host time (PNG/PGM frames) is stamped at its index's instant
+// on it, so that frame k of every camera has one timestamp however fast each is read.
+struct ReplayClock {
+  std::mutex mu;
+  int running = 0;
+  uint64_t start_host_ns = 0;
+};
+ReplayClock& SharedClock() {
+  static ReplayClock c;
+  return c;
+}
 
 class ReplaySource : public CameraSource {
  public:
@@ -59,11 +73,24 @@ class ReplaySource : public CameraSource {
   }
   void SoftwareTrigger() override {}
   void Start() override {
+    if (!running_) {
+      ReplayClock& c = SharedClock();
+      std::lock_guard<std::mutex> lock(c.mu);
+      if (c.running++ == 0) c.start_host_ns = HostNowNs();
+      start_host_ns_ = c.start_host_ns;
+    }
     next_ = 0;
     start_ = std::chrono::steady_clock::now();
     running_ = true;
   }
-  void Stop() override { running_ = false; }
+  void Stop() override {
+    if (!running_) return;
+    running_ = false;
+    ReplayClock& c = SharedClock();
+    std::lock_guard<std::mutex> lock(c.mu);
+    --c.running;
+  }
+  ~ReplaySource() override { Stop(); }
   GrabStatus Grab(Frame* f, int timeout_ms, std::string* error) override {
     if (!running_) return GrabStatus::kEnd;
     // Frames the recording lacks (dropped) are skipped; their ids show the gap.
@@ -89,7 +116,8 @@ class ReplaySource : public CameraSource {
     // PNG frames carry no timestamps: the nominal time of their index stands in.
     f->frame_id = m.frame_id;
     f->device_time_ns = m.device_time_ns ? Paced(m.device_time_ns, &device_ref_) : uint64_t(next_ * 1e9 / fps_);
-    f->host_time_ns = m.host_time_ns ? Paced(m.host_time_ns, &HostRef()) : HostNowNs();
+    f->host_time_ns = m.host_time_ns ? Paced(m.host_time_ns, &HostRef())
+                                     : start_host_ns_ + uint64_t(std::llround(next_ * 1e9 / fps_));
     ++next_;
     return GrabStatus::kFrame;
   }
@@ -129,7 +157,7 @@ class ReplaySource : public CameraSource {
   bool realtime_;
   int cam_ = -1;
   double fps_ = 0, recorded_fps_ = 0;
-  uint64_t device_ref_ = 0, host_ref_ = 0;
+  uint64_t device_ref_ = 0, host_ref_ = 0, start_host_ns_ = 0;
   CameraInfo info_;
   int next_ = 0;
   std::chrono::steady_clock::time_point start_;

@@ -240,17 +240,15 @@ Runner SetupRecord(CLI::App* app) {
       std::vector<std::string> names = o.names;
       for (size_t i = names.size(); i < cams.size(); ++i) names.push_back("cam" + std::to_string(i));
       const Rig rig = RigForCameras(a->rig, cams, names);
-      MarkerSet ms = BuiltinMarkerSet();
-      if (a->markerset != "cmu-41" && a->markerset != "cmu") {
-        RequireFile(a->markerset, "marker set");
-        ms = ReadMarkerSetJson(a->markerset);
-      }
+      MarkerSet ms;
+      Skeleton skeleton;
+      LoadBody(a->markerset, "", &ms, &skeleton, " (live labelling uses the built-in skeleton)");
       markerset_size = ms.markers.size();
       LiveOptions lo = a->lo;
       // Unpaced cameras (synthetic ones with --synth-fast, replays) deliver at their own
       // speed and drift apart; waiting for all of them costs no recording time.
       if (std::any_of(cams.begin(), cams.end(), [](const auto& c) { return !c->Paced(); })) lo.reorder_frames = 10000;
-      live = std::make_unique<LivePipeline>(rig, o.fps, ms, BuiltinSkeleton(), lo);
+      live = std::make_unique<LivePipeline>(rig, o.fps, ms, skeleton, lo);
       o.live = live->Callback();
       Validate(o, "capture record");
       if (!a->live_out.empty()) RequireOutput(a->live_out);
@@ -303,7 +301,8 @@ Runner SetupRecord(CLI::App* app) {
                       double(ls.points) / double(ls.frames_reconstructed), markerset_size);
         std::cerr << "warning: live: no marker was labelled: the first " << a->lo.label.search_seconds
                   << " s held no pose the marker set fits" << fit << seen << "; " << markers
-                  << " holds the markers unlabelled\n";
+                  << " holds no labelled marker, and the session's detections.csv keeps the centroids for "
+                     "`mocap reconstruct`\n";
       }
     }
 
@@ -351,9 +350,19 @@ Runner SetupRecord(CLI::App* app) {
       throw Error(s.message + "; the recording ended there and " + a->out +
                   " holds every frame written so far");
     if (s.ended == "write-error" || s.ended == "no-frames") throw Error(a->out + ": " + s.message);
-    if (fault)
+    if (fault) {
+      const int64_t requested = std::llround(a->o.seconds * a->o.fps);
+      // Every camera's source ended (replays shorter than the take asked for): one
+      // message, with what was recorded, not "the others".
+      const bool all_ended = std::all_of(s.cameras.begin(), s.cameras.end(),
+                                         [](const CameraReport& c) { return c.status == "ended"; });
+      if (all_ended)
+        throw Error("every camera's source ended before the take did: " + a->out + " holds " +
+                    std::to_string(s.frame_count) + " of the " + std::to_string(requested) +
+                    " frames asked for (the warm-up takes a replay's first " + std::to_string(kWarmupFrames - 1) + ")");
       throw Error("not every camera recorded to the end (see the warnings); " + a->out +
                   " holds the frames of the others");
+    }
     return 0;
   };
 }

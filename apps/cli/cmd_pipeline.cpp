@@ -29,6 +29,29 @@
 #include "retarget/subject.h"
 
 namespace mocap::cli {
+
+void LoadBody(const std::string& markerset, const std::string& skeleton, MarkerSet* ms, Skeleton* sk,
+              const std::string& skeleton_hint) {
+  *ms = BuiltinMarkerSet();
+  *sk = BuiltinSkeleton();
+  if (!markerset.empty() && markerset != "cmu-41" && markerset != "cmu") {
+    RequireFile(markerset, "marker set");
+    *ms = ReadMarkerSetJson(markerset);
+  }
+  if (!skeleton.empty()) {
+    RequireFile(skeleton, "skeleton");
+    *sk = ReadBvh(skeleton).skeleton;
+  }
+  // A marker on a segment the skeleton lacks would be left out of the labelling and
+  // the solve without a word.
+  for (const MarkerDef& m : ms->markers)
+    if (!m.segment.empty() && sk->Find(m.segment) < 0)
+      throw Error((markerset.empty() ? std::string("the built-in marker set") : markerset) + ": marker '" + m.name +
+                  "' is on segment '" + m.segment + "', which " +
+                  (skeleton.empty() ? std::string("the built-in skeleton") : skeleton) +
+                  " does not have" + skeleton_hint);
+}
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -222,27 +245,6 @@ void WarnCamerasOutsideTheResult(const Detections& det, const MarkerTrajectories
 }
 
 // The marker set and skeleton a take is labelled and solved with.
-void LoadBody(const std::string& markerset, const std::string& skeleton, MarkerSet* ms, Skeleton* sk) {
-  *ms = BuiltinMarkerSet();
-  *sk = BuiltinSkeleton();
-  if (!markerset.empty() && markerset != "cmu-41" && markerset != "cmu") {
-    RequireFile(markerset, "marker set");
-    *ms = ReadMarkerSetJson(markerset);
-  }
-  if (!skeleton.empty()) {
-    RequireFile(skeleton, "skeleton");
-    *sk = ReadBvh(skeleton).skeleton;
-  }
-  // A marker on a segment the skeleton lacks would be left out of the labelling and
-  // the solve without a word.
-  for (const MarkerDef& m : ms->markers)
-    if (!m.segment.empty() && sk->Find(m.segment) < 0)
-      throw Error((markerset.empty() ? std::string("the built-in marker set") : markerset) + ": marker '" + m.name +
-                  "' is on segment '" + m.segment + "', which " +
-                  (skeleton.empty() ? std::string("the built-in skeleton") : skeleton) +
-                  " does not have (give the skeleton the marker set belongs to with --skeleton)");
-}
-
 struct ReconArgs {
   std::string session, rig, out, markerset, skeleton, report, report_html;
   ReconstructOptions o;

@@ -12,6 +12,8 @@
 
 #include "core/error.h"
 #include "core/fileio.h"
+#include "core/markerset.h"
+#include "core/skeleton.h"
 #include "formats/convert.h"
 #include "formats/report.h"
 
@@ -144,6 +146,13 @@ void Validate(const Opt& o, const std::string& what) {
   std::string err;
   if (!o.IsValid(&err)) throw UsageError(what + ": " + err);
 }
+// The marker set (cmu-41, or a marker-set file) and skeleton (built in, or a BVH file)
+// a command labels or solves with; a marker on a segment the skeleton lacks is an error
+// naming the file (cmd_pipeline.cpp).
+// `skeleton_hint`: how the command is given another skeleton (empty: it cannot be).
+void LoadBody(const std::string& markerset, const std::string& skeleton, MarkerSet* ms, Skeleton* sk,
+              const std::string& skeleton_hint = " (give the skeleton the marker set belongs to with --skeleton)");
+
 inline void EmitReport(const Report& r, const std::string& json_path) {
   std::fputs(r.Table().c_str(), stdout);
   if (!json_path.empty()) r.WriteJson(json_path);

@@ -14,6 +14,7 @@
 #include "capture/session_frames.h"
 #include "capture/source.h"
 #include "capture/synth_source.h"
+#include "formats/image_io.h"
 #include "formats/session.h"
 #include "process_util.h"
 #include "test_util.h"
@@ -180,6 +181,47 @@ TEST(RecordSynth, AReplayIsRecordedWholeAtAnyFrameRate) {
       FrameMeta cam0;
       frames.Read(0, 0, &cam0);
       EXPECT_EQ(first.frame_id, cam0.frame_id) << c;
+    }
+  }
+}
+
+// The same from PNG frames, which carry no timestamps: replays stamp them at their
+// index's instant on one time base, so however fast each camera is read its frames keep
+// their places (before, stamped on arrival, about half were missing or misplaced).
+TEST(RecordSynth, APngSessionReplayIsRecordedWholeAtAnyFrameRate) {
+  TempDir d("replay-png");
+  const std::string take = d / "take";
+  SessionInfo info;
+  info.fps = 120;
+  info.frame_count = 40;
+  info.cameras = {"cam0", "cam1", "cam2"};
+  fs::create_directories(take);
+  WriteSessionInfo(take, info);
+  for (const std::string& c : info.cameras)
+    for (int k = 0; k < info.frame_count; ++k) {
+      fs::create_directories(fs::path(FramePath(take, c, k, "png")).parent_path());
+      Image img(16, 8, 8);
+      std::fill(img.data.begin(), img.data.end(), uint8_t(k));  // the frame's index, as grey
+      WriteImage(FramePath(take, c, k, "png"), img);
+    }
+  for (const double fps : {120.0, 47.0, 10.0}) {
+    SCOPED_TRACE(fps);
+    const std::string again = d / ("again-" + std::to_string(int(fps)));
+    std::vector<std::unique_ptr<CameraSource>> cams;
+    for (const std::string& c : info.cameras) cams.push_back(OpenReplayCamera(take, c, /*realtime=*/false));
+    RecordOptions o;
+    o.fps = fps;
+    o.seconds = 30 / fps;
+    const RecordSummary s = Record(again, cams, o);
+    ASSERT_EQ(s.ended, "complete") << s.message;
+    for (const CameraReport& c : s.cameras) {
+      EXPECT_EQ(c.written, 30) << c.name;
+      EXPECT_EQ(c.missing + c.duplicates + c.out_of_sync, 0) << c.name;
+    }
+    const SessionFrames frames(again);
+    for (int c = 0; c < 3; ++c) {
+      const int first = frames.Read(0, 0).data[0];
+      for (int k = 0; k < 30; ++k) EXPECT_EQ(frames.Read(c, k).data[0], first + k) << c << " " << k;
     }
   }
 }

@@ -222,6 +222,22 @@ TEST(Cli, LiveRecordingThatLabelsNothingSaysWhy) {
   r = RunCli("capture record" + live + " --markerset " + tmp / "other.json --out " + tmp / "other");
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("warning: live: no marker was labelled"), std::string::npos) << r.out;
+  // A marker on a segment the skeleton lacks: refused before recording, as reconstruct does.
+  {
+    std::ofstream f(tmp / "tail.json");
+    f << R"({"format": "mocap-markerset/1", "markers": [{"name": "A", "offset": [0, 0, 0], "segment": "Tail"}]})";
+  }
+  r = RunCli("capture record" + live + " --markerset " + tmp / "tail.json --out " + tmp / "tail");
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.out.find("tail.json: marker 'A' is on segment 'Tail'"), std::string::npos) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "tail"));
+  // Replays shorter than the take: one message saying what was kept, exit 1.
+  const std::string first = tmp / "first";
+  r = RunCli("capture record --cameras replay:" + first + ":cam0,replay:" + first + ":cam1 --seconds 1 --out " +
+             tmp / "again");
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.out.find("every camera's source ended before the take did: " + tmp / "again" + " holds 1 of the 30 frames"),
+            std::string::npos) << r.out;
   // The synthetic performer in its set: labelled, no warning.
   r = RunCli("capture record" + live + " --out " + tmp / "ok");
   ASSERT_EQ(r.status, 0) << r.out;
