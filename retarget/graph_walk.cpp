@@ -51,6 +51,9 @@ std::vector<Eigen::Vector2d> ReadPathFile(const std::string& file) {
     pts.push_back({x, y});
   }
   if (pts.size() < 2) throw Error(file + ": a path needs at least two points");
+  bool moves = false;
+  for (const auto& q : pts) moves = moves || (q - pts.front()).norm() > 1e-12;
+  if (!moves) throw Error(file + ": the path has no length (every point is the same)");
   return pts;
 }
 

@@ -278,11 +278,13 @@ Runner SetupRecord(CLI::App* app) {
       info.extra["capture"]["live"] = ls.ToJson();
       info.extra["capture"]["live"]["markers"] = markers;
       WriteSessionInfo(a->out, info);
+      const std::string tpose =
+          ls.start.tpose_frame >= 0 ? "T-pose at frame " + std::to_string(ls.start.tpose_frame) : "no T-pose found";
       std::printf("live: %lld frames reconstructed (%lld without every camera), %lld labelled "
-                  "samples, %lld OSC bundles; T-pose at frame %d; detection %.2f s CPU, "
+                  "samples, %lld OSC bundles; %s; detection %.2f s CPU, "
                   "reconstruction %.2f s; latency median %.1f ms, max %.1f ms -> %s\n",
                   (long long)ls.frames_reconstructed, (long long)ls.frames_incomplete,
-                  (long long)ls.labelled, (long long)ls.osc_bundles, ls.start.tpose_frame,
+                  (long long)ls.labelled, (long long)ls.osc_bundles, tpose.c_str(),
                   ls.detect_seconds, ls.reconstruct_seconds, ls.latency_ms_median,
                   ls.latency_ms_max, markers.c_str());
       // Nothing labelled is said, with why, not left to a count of zero.

@@ -166,6 +166,14 @@ TEST(GraphCli, BuildInfoWalk) {
   EXPECT_EQ(ReadBvh(dir / "o.bvh").motion.num_frames, 8 * 120);
   // The search shows its progress (stderr is not a terminal here: a line per step of 10 %).
   EXPECT_NE(log.find("walking 100%"), std::string::npos) << log;
+  // A path that does not move is refused, naming its file.
+  {
+    std::ofstream p(dir / "still.txt");
+    p << "1 1\n1 1\n";
+  }
+  EXPECT_EQ(RunCli("graph walk " + dir / "g.json --seconds 2 --path " + dir / "still.txt --out " + dir / "s.bvh", &log), 1)
+      << log;
+  EXPECT_NE(log.find("still.txt: the path has no length"), std::string::npos) << log;
   EXPECT_EQ(RunCli("graph walk " + dir / "g.json --seconds -1 --out " + dir / "o.bvh", &log), 2) << log;
 }
 
