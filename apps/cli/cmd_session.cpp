@@ -1,5 +1,6 @@
 // `mocap session recover|export-png|info`: completing and converting recorded sessions.
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 
 #include "apps/cli/command.h"
@@ -69,11 +70,18 @@ Runner SetupSessionInfo(CLI::App* app) {
     auto cap = frames.info().extra.find("capture");
     if (cap != frames.info().extra.end())
       std::printf("  recording state: %s\n", StringOr(*cap, "state", "?").c_str());
-    for (size_t c = 0; c < frames.cameras().size(); ++c) {
+    for (size_t c = 0; c < frames.cameras().size() && frames.layout() != FrameLayout::kNone; ++c) {
       int have = 0;
       for (int f = 0; f < frames.frame_count(); ++f) have += frames.Has(int(c), f);
       std::printf("  %-10s %d frames\n", frames.cameras()[c].c_str(), have);
     }
+    // A session of centroids only (a live take with --no-frames, a synthetic one without
+    // frames) holds no frame to count per camera: say what it does hold.
+    const std::filesystem::path det = std::filesystem::path(*dir) / "detections.csv";
+    if (std::filesystem::exists(det))
+      std::printf("  detections.csv (%.1f MB)\n", double(std::filesystem::file_size(det)) / 1e6);
+    else if (frames.layout() == FrameLayout::kNone)
+      std::printf("  no frames and no detections.csv\n");
     return 0;
   };
 }
