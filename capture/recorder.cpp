@@ -81,6 +81,7 @@ struct CamState {
   std::atomic<bool> excluded{false};  // never delivered: not waited for
   std::atomic<uint64_t> latest_time_ns{0};  // host time of its latest warm-up frame
   std::atomic<bool> acked{false};            // has stopped warming up
+  std::atomic<bool> settled{false};          // interrupted: at the furthest index written
   std::vector<uint64_t> times;               // host time of each written frame (disk thread)
   CameraReport rep;                   // capture-thread counters (read after join)
   int64_t written = 0, dropped_disk = 0, max_written = -1;  // disk-thread counters
@@ -279,6 +280,28 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
   const auto period = std::chrono::nanoseconds(int64_t(1e9 / opt.fps));
 
   auto external_stop = [&] { return stop_all.load() || (opt.stop && opt.stop->load()); };
+  // Cameras on a virtual clock lose nothing by running on: when a take of such cameras
+  // only is interrupted, each goes on to the furthest frame index any has written, and
+  // waits there until every camera has, so that the session ends on one index for all.
+  const bool all_unpaced = std::none_of(cameras.begin(), cameras.end(), [](const auto& c) { return c->Paced(); });
+  std::atomic<int64_t> furthest{-1};
+  auto keep_recording = [&](CamState& self, int64_t last_written) {
+    if (stop_all.load()) return false;
+    if (!(opt.stop && opt.stop->load())) return true;
+    if (!all_unpaced) return false;
+    while (!stop_all.load()) {
+      if (last_written < furthest.load()) {
+        self.settled = false;
+        return true;
+      }
+      self.settled = true;
+      bool all = true;
+      for (const auto& o : st) all = all && (o->settled || o->done || o->excluded);
+      if (all && last_written >= furthest.load()) return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return false;
+  };
 
   auto capture = [&](int c) {
     CameraSource& cam = *cameras[size_t(c)];
@@ -329,10 +352,10 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     s.acked = true;
     while (!go && !external_stop()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
     const bool started = pending;
-    while (started && !external_stop() && !s.excluded) {
+    while (started && !s.excluded && keep_recording(s, last_written_frame)) {
       if (!pending) {
         const GrabStatus g = cam.Grab(fp.get(), 100, &err);
-      if (g == GrabStatus::kFrame) fp->received_ns = HostNowNs();
+        if (g == GrabStatus::kFrame) fp->received_ns = HostNowNs();
         const auto now = Clock::now();
         if (g == GrabStatus::kTimeout) {
           if (now - last_seen > stall) {
@@ -387,11 +410,13 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
         // path, so it waits rather than have its frames refused.
         const bool pushed = paced ? live_queue.TryPush(std::move(shared), bytes)
                                   : live_queue.PushWaiting(std::move(shared), bytes,
-                                                           external_stop);
+                                                           [&] { return stop_all.load(); });
         if (!pushed) ++r.live_dropped;
       }
       if (opt.store_frames && !queue.TryPush(std::move(it), bytes)) ++r.dropped_queue;
       last_written_frame = m.frame;
+      for (int64_t v = furthest.load(); v < m.frame && !furthest.compare_exchange_weak(v, m.frame);) {
+      }
       if (m.frame == total - 1) break;
     }
     s.done = true;

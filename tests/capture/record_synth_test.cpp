@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <thread>
 
 #include "capture/crc32c.h"
 #include "capture/recorder.h"
@@ -311,6 +312,34 @@ TEST(RecordSynth, SlowLiveConsumerBehindUnpacedCamerasIsGivenEveryFrame) {
     EXPECT_EQ(c.live_dropped, 0) << c.name;
   }
   EXPECT_EQ(got, 40);
+}
+
+// Interrupted (Ctrl-C) while recording cameras on a virtual clock: each runs on to the
+// furthest index any has written, so every camera ends on the same frame, none missing
+// (before, the tail was ragged: 82, 74 and 77 frames, the gaps counted missing).
+TEST(RecordSynth, AnInterruptedTakeOfUnpacedCamerasEndsOnOneFrame) {
+  for (int run = 0; run < 3; ++run) {
+    SCOPED_TRACE(run);
+    TempDir d("rec-interrupt");
+    auto cams = SynthCameras(3, /*realtime=*/false, "ring:3:160x128");
+    RecordOptions o;
+    o.fps = 100;
+    o.seconds = 60;
+    std::atomic<bool> stop{false};
+    o.stop = &stop;
+    std::thread interrupt([&] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(300 + 100 * run));
+      stop = true;
+    });
+    const RecordSummary s = Record(d / "take", cams, o);
+    interrupt.join();
+    ASSERT_GT(s.frame_count, 0);
+    ASSERT_LT(s.frame_count, 6000);
+    for (const CameraReport& c : s.cameras) {
+      EXPECT_EQ(c.written, s.frame_count) << c.name;
+      EXPECT_EQ(c.missing, 0) << c.name;
+    }
+  }
 }
 
 TEST(RecordSynth, FullDiskEndsTheRecordingWithASession) {
