@@ -24,7 +24,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-
 namespace {
 
 std::string IsoNow() {
@@ -336,8 +335,8 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
         continue;
       }
       const GrabStatus g = cam.Grab(fp.get(), 100, &err);
-      if (g == GrabStatus::kFrame) fp->received_ns = HostNowNs();
       if (g == GrabStatus::kFrame) {
+        fp->received_ns = HostNowNs();
         pending = true;
         s.latest_time_ns = fp->host_time_ns;
         if (++warm_frames >= kWarmupFrames) s.got_first = true;

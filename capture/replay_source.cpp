@@ -2,8 +2,8 @@
 #include "capture/replay_source.h"
 
 #include <chrono>
-#include <mutex>
 #include <cmath>
+#include <mutex>
 #include <thread>
 
 #include "capture/session_frames.h"
@@ -64,8 +64,9 @@ class ReplaySource : public CameraSource {
   void SetPixelFormat(const std::string&) override {
     throw Error(info_.id + ": a recording has a fixed pixel format");
   }
-  // Played as fast as asked for unless real time: then the recorder holds it once warm,
-  // as an unpaced synthetic camera, so that it keeps step with the other cameras.
+  // Unless real time, a replay delivers each frame as soon as it is asked for: the
+  // recorder then holds it once warm, as an unpaced synthetic camera, so that it keeps
+  // step with the other cameras.
   bool Paced() const override { return realtime_; }
   bool HasTrigger(TriggerMode m) override { return m == TriggerMode::kFreeRun; }
   void SetTrigger(TriggerMode m, const std::string&) override {
