@@ -3,7 +3,6 @@
 
 #include <chrono>
 #include <cmath>
-#include <mutex>
 #include <thread>
 
 #include "capture/session_frames.h"
@@ -14,16 +13,11 @@ namespace mocap::capture {
 
 namespace {
 
-// Replays running at once share one time base, set when the first of them starts: a
-// frame without a recorded host time (PNG/PGM frames) is stamped at its index's instant
-// on it, so that frame k of every camera has one timestamp however fast each is read.
-struct ReplayClock {
-  std::mutex mu;
-  int running = 0;
-  uint64_t start_host_ns = 0;
-};
-ReplayClock& SharedClock() {
-  static ReplayClock c;
+// Replays running at once share one time base: a frame without a recorded host time
+// (PNG/PGM frames) is stamped at its index's instant on it, so that frame k of every
+// camera has one timestamp however fast each is read.
+SharedTimeBase& SharedClock() {
+  static SharedTimeBase c;
   return c;
 }
 
@@ -74,12 +68,7 @@ class ReplaySource : public CameraSource {
   }
   void SoftwareTrigger() override {}
   void Start() override {
-    if (!running_) {
-      ReplayClock& c = SharedClock();
-      std::lock_guard<std::mutex> lock(c.mu);
-      if (c.running++ == 0) c.start_host_ns = HostNowNs();
-      start_host_ns_ = c.start_host_ns;
-    }
+    if (!running_) start_host_ns_ = SharedClock().Join().host_ns;
     next_ = 0;
     start_ = std::chrono::steady_clock::now();
     running_ = true;
@@ -87,9 +76,7 @@ class ReplaySource : public CameraSource {
   void Stop() override {
     if (!running_) return;
     running_ = false;
-    ReplayClock& c = SharedClock();
-    std::lock_guard<std::mutex> lock(c.mu);
-    --c.running;
+    SharedClock().Leave();
   }
   ~ReplaySource() override { Stop(); }
   GrabStatus Grab(Frame* f, int timeout_ms, std::string* error) override {

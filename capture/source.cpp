@@ -13,6 +13,17 @@
 
 namespace mocap::capture {
 
+SharedTimeBase::Start SharedTimeBase::Join() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (running_++ == 0) start_ = {std::chrono::steady_clock::now(), HostNowNs()};
+  return start_;
+}
+
+void SharedTimeBase::Leave() {
+  std::lock_guard<std::mutex> lock(mu_);
+  --running_;
+}
+
 uint64_t HostNowNs() {
   timespec ts;
   clock_gettime(CLOCK_REALTIME, &ts);

@@ -4,8 +4,10 @@
 // Camera ids say which: "aravis:<device id>", "v4l2:/dev/videoN", "synth:<index>",
 // "replay:<session dir>:<camera name>".
 #pragma once
+#include <chrono>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -112,5 +114,23 @@ std::unique_ptr<CameraSource> OpenCamera(const std::string& id, const OpenOption
 
 // CLOCK_REALTIME in nanoseconds: the host timestamp of every source.
 uint64_t HostNowNs();
+
+// One time base for the sources of a kind that run at once (genlocked synthetic cameras,
+// replays), set when the first of them joins, as a sync box starts with the first camera
+// armed: frame k of every one of them has the same timestamp.
+class SharedTimeBase {
+ public:
+  struct Start {
+    std::chrono::steady_clock::time_point steady;
+    uint64_t host_ns = 0;
+  };
+  Start Join();  // a source starting
+  void Leave();  // a source that joined, stopping
+
+ private:
+  std::mutex mu_;
+  int running_ = 0;
+  Start start_;
+};
 
 }  // namespace mocap::capture

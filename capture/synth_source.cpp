@@ -53,16 +53,9 @@ std::shared_ptr<const Scene> GetScene(uint64_t seed, double fps, double seconds)
 }
 
 // The synthetic studio's cameras are genlocked: every source running at once shares one
-// time base, set when the first of them starts (as a sync box starts with the first
-// camera armed), so that frame k of every camera has the same timestamp.
-struct StudioClock {
-  std::mutex mu;
-  int running = 0;
-  std::chrono::steady_clock::time_point start;
-  uint64_t start_host_ns = 0;
-};
-StudioClock& Clock() {
-  static StudioClock c;
+// time base.
+SharedTimeBase& Clock() {
+  static SharedTimeBase c;
   return c;
 }
 
@@ -140,25 +133,16 @@ class SynthSource : public CameraSource {
     ropt_.seed = opt_.seed;
     ropt_.peak *= exposure_us_ / 1000.0 * std::pow(10.0, gain_db_ / 20.0);
     if (running_) return;
-    {
-      StudioClock& c = Clock();
-      std::lock_guard<std::mutex> lock(c.mu);
-      if (c.running++ == 0) {
-        c.start = std::chrono::steady_clock::now();
-        c.start_host_ns = HostNowNs();
-      }
-      start_ = c.start;
-      start_host_ns_ = c.start_host_ns;
-    }
+    const SharedTimeBase::Start t0 = Clock().Join();
+    start_ = t0.steady;
+    start_host_ns_ = t0.host_ns;
     next_ = 0;
     running_ = true;
   }
   void Stop() override {
     if (!running_) return;
     running_ = false;
-    StudioClock& c = Clock();
-    std::lock_guard<std::mutex> lock(c.mu);
-    --c.running;
+    Clock().Leave();
   }
   ~SynthSource() override { Stop(); }
 

@@ -1118,15 +1118,13 @@ int StructureLabeller::Adopt() {
     for (int l : seg_labels_[j]) pick.push_back(label_cand_[l]);
     return pick;
   };
+  // Matched as Run's Apply matches, but only where the labels pose it in some frame.
   const auto apply = [&](int j, int nb) {
-    const std::vector<int> pick = pick_of(j);
-    pose_[j].assign(frames_.size(), Pose{});
-    bool any = false;
-    for (size_t fi = 0; fi < frames_.size(); ++fi) {
-      pose_[j][fi] = FitFrame(j, nb, pick, static_cast<int>(fi)).pose;
-      any |= pose_[j][fi].valid;
-    }
-    if (any) state_[j] = 1;
+    Candidate c;
+    c.pick = pick_of(j);
+    c.scale = scale_;
+    Apply(j, nb, c);
+    if (std::none_of(pose_[j].begin(), pose_[j].end(), [](const Pose& q) { return q.valid; })) state_[j] = 0;
   };
   // Parents first, each held by the joint with its parent where that is posed; then the
   // segments left unposed (too few markers of their own) from a posed child.
