@@ -117,8 +117,26 @@ class AravisSource : public CameraSource {
     } else {
       // FrameStart trigger on the given source; Aravis picks the selector.
       arv_camera_set_trigger(cam_, m == TriggerMode::kSoftware ? "Software" : line.c_str(), &err);
+      if (!err) LiftFrameRateLimit();
     }
     if (err) throw Error(TakeError(err, info_.id + ": cannot set the trigger"));
+  }
+  // Triggered, the trigger sets the rate. A frame-rate limit at the trigger rate makes
+  // the camera refuse a trigger that comes a little early (software triggers jitter with
+  // the host's scheduling, a sync box's with its clock). So the limit is switched off
+  // where the camera can, and otherwise set to its highest value. A camera that refuses
+  // either keeps its limit.
+  void LiftFrameRateLimit() {
+    GError* err = nullptr;
+    if (arv_camera_is_feature_available(cam_, "AcquisitionFrameRateEnable", &err) && !err) {
+      arv_camera_set_boolean(cam_, "AcquisitionFrameRateEnable", FALSE, &err);
+    } else if (!err && arv_camera_is_feature_available(cam_, "AcquisitionFrameRate", &err) && !err) {
+      // The feature itself: arv_camera_set_frame_rate would switch the trigger off.
+      double lo = 0, hi = 0;
+      arv_camera_get_float_bounds(cam_, "AcquisitionFrameRate", &lo, &hi, &err);
+      if (!err && hi > 0) arv_camera_set_float(cam_, "AcquisitionFrameRate", hi, &err);
+    }
+    if (err) g_error_free(err);
   }
   void SoftwareTrigger() override {
     GError* err = nullptr;

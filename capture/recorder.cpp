@@ -136,12 +136,13 @@ json CameraReport::ToJson() const {
               {"device_gaps", device_gaps},
               {"driver_drops", driver_drops},
               {"live_dropped", live_dropped},
+              {"late_triggers", late_triggers},
               {"max_deviation_ms", max_deviation_ms}};
 }
 
 json RecordSummary::ToJson() const {
   json cams = json::array();
-  int64_t missing = 0, dq = 0, dd = 0, dup = 0, oos = 0, inc = 0, gaps = 0, written = 0;
+  int64_t missing = 0, dq = 0, dd = 0, dup = 0, oos = 0, inc = 0, gaps = 0, written = 0, late = 0;
   for (const CameraReport& c : cameras) {
     cams.push_back(c.ToJson());
     missing += c.missing;
@@ -151,6 +152,7 @@ json RecordSummary::ToJson() const {
     oos += c.out_of_sync;
     inc += c.incomplete;
     gaps += c.device_gaps;
+    late += c.late_triggers;
     written += c.written;
   }
   return json{{"state", ended},
@@ -167,7 +169,8 @@ json RecordSummary::ToJson() const {
                 {"duplicates", dup},
                 {"out_of_sync", oos},
                 {"incomplete", inc},
-                {"device_gaps", gaps}}},
+                {"device_gaps", gaps},
+                {"late_triggers", late}}},
               {"cameras", cams}};
 }
 
@@ -215,11 +218,13 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
         }
         cam.SetFrameRate(opt.fps);
       } else {
-        cam.SetTrigger(opt.trigger, opt.trigger_line);
+        // The rate first: a source on a virtual clock takes its frame times from it, and
+        // a camera's SetTrigger then lifts the limit it set (see AravisSource).
         try {
-          cam.SetFrameRate(opt.fps);  // the upper bound while triggered, where it applies
+          cam.SetFrameRate(opt.fps);
         } catch (const Error&) {
         }
+        cam.SetTrigger(opt.trigger, opt.trigger_line);
       }
     } catch (const Error& e) {
       throw Error("cannot configure camera " + who + ": " + e.what());
@@ -269,7 +274,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     }
   }
 
-  FrameMatcher matcher(n, opt.fps, tol);
+  FrameMatcher matcher(n, opt.fps, tol, opt.trigger != TriggerMode::kFreeRun);
   std::vector<FramePool> pools(static_cast<size_t>(n));  // before the queues: outlives their frames
   BoundedQueue<Item> queue(opt.queue_frames * size_t(n), opt.queue_bytes);
   BoundedQueue<Item> live_queue(opt.live_queue_frames, size_t(1) << 40);
@@ -307,11 +312,19 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     CamState& s = *st[size_t(c)];
     CameraReport& r = s.rep;
     std::thread trigger;
+    // Triggers of the recording that reached the camera later than the tolerance after
+    // their instant: the host did not give the thread its turn in time, and the camera
+    // may answer on the wrong index or, given two at once, answer one.
+    std::atomic<int64_t> late_triggers{0};
     if (opt.trigger == TriggerMode::kSoftware) {
       trigger = std::thread([&] {
+        const auto late = std::chrono::duration<double>(tol);
         for (int64_t k = 0; !s.done && !external_stop(); ++k) {
-          std::this_thread::sleep_until(trigger_epoch + k * period);
-          if (!s.done) cam.SoftwareTrigger();
+          const auto due = trigger_epoch + k * period;
+          std::this_thread::sleep_until(due);
+          if (s.done) break;
+          cam.SoftwareTrigger();
+          if (go && Clock::now() - due > late) ++late_triggers;
         }
       });
     }
@@ -384,7 +397,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
       pending = false;
       last_seen = Clock::now();
       const Frame& f = *fp;
-      const FrameMatcher::Match m = matcher.Assign(c, f.host_time_ns, f.device_time_ns);
+      const FrameMatcher::Match m = matcher.Assign(c, f.host_time_ns, f.device_time_ns, f.frame_id);
       if (m.frame < 0) continue;  // from before the first frame of the recording
       if (m.frame >= total) break;
       if (have_id && f.frame_id > last_id + 1 && f.frame_id - last_id < 1000000)
@@ -420,6 +433,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     }
     s.done = true;
     if (trigger.joinable()) trigger.join();
+    r.late_triggers = late_triggers;
     cam.Stop();
     r.driver_drops = cam.DriverDrops();
   };

@@ -72,6 +72,7 @@ struct CameraReport {
   int64_t device_gaps = 0;    // frame ids the camera skipped (lost before the host)
   int64_t driver_drops = 0;   // frames the driver reported lost (buffer underruns)
   int64_t live_dropped = 0;   // refused by the full live queue (not a recording loss)
+  int64_t late_triggers = 0;  // software triggers sent later than the tolerance (host busy)
   double max_deviation_ms = 0;  // largest distance from the other cameras' frames
   nlohmann::json ToJson() const;
 };

@@ -6,8 +6,8 @@
 
 namespace mocap::capture {
 
-FrameMatcher::FrameMatcher(int cameras, double fps, double tolerance_s)
-    : period_(1.0 / fps), tol_(tolerance_s), cams_(size_t(cameras)) {}
+FrameMatcher::FrameMatcher(int cameras, double fps, double tolerance_s, bool triggered)
+    : period_(1.0 / fps), tol_(tolerance_s), triggered_(triggered), cams_(size_t(cameras)) {}
 
 void FrameMatcher::SetStart(uint64_t t0) {
   std::lock_guard<std::mutex> lock(mu_);
@@ -15,7 +15,7 @@ void FrameMatcher::SetStart(uint64_t t0) {
   t0_ = t0;
 }
 
-FrameMatcher::Match FrameMatcher::Assign(int camera, uint64_t t, uint64_t device_t) {
+FrameMatcher::Match FrameMatcher::Assign(int camera, uint64_t t, uint64_t device_t, int64_t frame_id) {
   std::lock_guard<std::mutex> lock(mu_);
   if (!have_t0_) {
     have_t0_ = true;
@@ -38,6 +38,12 @@ FrameMatcher::Match FrameMatcher::Assign(int camera, uint64_t t, uint64_t device
       if (step >= 0.5 && std::fabs(double(by_device) - host_index) <= kMaxHostLagS / period_ + 0.5)
         m.frame = by_device;
     }
+    if (triggered_ && frame_id >= 0 && c.last_id >= 0 && frame_id > c.last_id) {
+      // One frame per trigger: the counter's step is the triggers answered. Only while
+      // the host clock agrees: a missed trigger leaves the placement above.
+      const int64_t by_count = c.last_frame + (frame_id - c.last_id);
+      if (std::fabs(double(by_count) - since_t0 / period_) <= kMaxCountLagPeriods) m.frame = by_count;
+    }
     if (m.frame <= c.last_frame) {
       m.frame = c.last_frame;
       m.duplicate = true;
@@ -49,6 +55,7 @@ FrameMatcher::Match FrameMatcher::Assign(int camera, uint64_t t, uint64_t device
     c.any = true;
     c.last_t = t;
     c.last_device = device_t;
+    c.last_id = frame_id;
     c.last_frame = m.frame;
   }
   return m;

@@ -4,7 +4,12 @@
 // half a period out of phase does not alternate between two indices): by the camera's
 // own clock when it has one (device timestamps do not jitter with the host's load, so a
 // frame that reaches the host late still lands on its index), by the host clock
-// otherwise or when the two disagree by more than `kMaxHostLagS`. Every frame
+// otherwise or when the two disagree by more than `kMaxHostLagS`. Triggered cameras
+// answer each trigger with one frame, in order, after a latency that may vary from
+// frame to frame: their frame counter places them, the counter's step being the
+// triggers answered, while that stays within `kMaxCountLagPeriods` of the host clock's
+// index (a trigger the camera missed puts the host a period ahead, and the host clock
+// then rules). Every frame
 // farther than the tolerance from its index's instant is flagged out of sync. Two
 // frames of one camera falling on one index make the later one a duplicate.
 // AnalyzeSync then says, once the frames are placed, which of them are out of sync with
@@ -18,7 +23,9 @@ namespace mocap::capture {
 
 class FrameMatcher {
  public:
-  FrameMatcher(int cameras, double fps, double tolerance_s);
+  // `triggered`: every camera takes a frame per trigger (software or hardware), one
+  // trigger per period.
+  FrameMatcher(int cameras, double fps, double tolerance_s, bool triggered = false);
 
   struct Match {
     int64_t frame = -1;      // the session frame index (negative: before the recording)
@@ -29,12 +36,17 @@ class FrameMatcher {
   // Sets the instant of frame 0 (host clock). Without it the first frame assigned sets it.
   void SetStart(uint64_t t0_ns);
   // Thread-safe; call in each camera's arrival order. `device_time_ns` is the camera's
-  // own timestamp in nanoseconds (0: none).
-  Match Assign(int camera, uint64_t time_ns, uint64_t device_time_ns = 0);
+  // own timestamp in nanoseconds (0: none); `frame_id` its frame counter (negative:
+  // none), followed only when triggered.
+  Match Assign(int camera, uint64_t time_ns, uint64_t device_time_ns = 0, int64_t frame_id = -1);
 
   // A camera's clock is followed while the index it gives stays within this of the
   // host clock's (a frame may reach the host this late); beyond it the host clock rules.
   static constexpr double kMaxHostLagS = 0.25;
+  // A triggered camera's counter is followed while the index it gives is within this
+  // many periods of the host clock's: its trigger latency may vary by up to that much,
+  // and a missed trigger puts the host clock a whole period ahead.
+  static constexpr double kMaxCountLagPeriods = 0.75;
 
   double period_s() const { return period_; }
   double tolerance_s() const { return tol_; }
@@ -42,12 +54,14 @@ class FrameMatcher {
  private:
   std::mutex mu_;
   double period_, tol_;
+  bool triggered_;
   bool have_t0_ = false;
   uint64_t t0_ = 0;
   struct Cam {
     bool any = false;
     uint64_t last_t = 0;
     uint64_t last_device = 0;
+    int64_t last_id = -1;
     int64_t last_frame = 0;
   };
   std::vector<Cam> cams_;

@@ -334,6 +334,10 @@ Runner SetupRecord(CLI::App* app) {
                   (long long)c.missing, (long long)c.dropped_queue, (long long)c.duplicates,
                   (long long)c.out_of_sync, (long long)c.incomplete, (long long)c.device_gaps,
                   (long long)c.live_dropped);
+      if (c.late_triggers > 0)
+        std::cerr << "warning: camera " << c.name << ": " << c.late_triggers
+                  << " software trigger(s) sent later than the sync tolerance (the host was busy); "
+                     "their frames may be missing or out of sync\n";
       if (c.status != "ok") {
         fault = true;
         std::cerr << "warning: camera " << c.name << " (" << c.id << ") " << c.status << ": "

@@ -34,6 +34,16 @@ constexpr int kMaxTimerSlipFrames = 8;
 // loss then is the host's, not the recorder's. The idle 2-core virtual machine here
 // peaks at 3-7 ms over 5 s; with load ~10 on its 2 cores it reached 18 ms.
 constexpr double kMaxHostLatencyS = kToleranceS;
+// Triggered, arv-fake-gv-camera-0.8 answers a trigger on the next tick of a 25 Hz clock
+// of its own (CLOCK_MONOTONIC, so the same ticks in both processes), not at once as a
+// real camera does: its latency varies by up to one tick from trigger to trigger. At 10
+// fps that is 0.4 of a period, within what the recorder's frame counter placement
+// takes (FrameMatcher::kMaxCountLagPeriods); two frames in a row then come 80 or 120 ms
+// apart, within twice the tolerance of the period.
+constexpr double kTriggerFps = 10;
+constexpr double kTriggerPeriodS = 1.0 / kTriggerFps;
+constexpr double kTriggerToleranceS = 0.25 * kTriggerPeriodS;
+constexpr double kFakeTickS = 1.0 / 25;
 
 // True if the host kept up; otherwise says why the real-time checks are left out.
 // Built with AddressSanitizer: the recorder runs several times slower and its threads
@@ -101,9 +111,31 @@ class FakeGigE : public ::testing::Test {
     return out;
   }
 
+  // How late the fake cameras' threads took their frames: a fake camera takes each frame
+  // on a tick of its clock (this host's CLOCK_MONOTONIC, every `tick_s`) and stamps it
+  // then, within some 0.1 ms on a host that runs it in time. A frame stamped later was
+  // taken by a thread the host ran late, which the probe, in this process, cannot see.
+  static double FakeCameraLateS(const std::vector<std::vector<StoreEntry>>& cams, double tick_s) {
+    const auto tick_ns = uint64_t(std::llround(tick_s * 1e9));
+    double worst = 0;
+    for (const auto& v : cams)
+      for (const StoreEntry& e : v) worst = std::max(worst, double(e.meta.device_time_ns % tick_ns) * 1e-9);
+    return worst;
+  }
+
+  // Every camera's frames, for a failure's message.
+  static void PrintStreams(const std::vector<std::vector<StoreEntry>>& cams) {
+    for (size_t c = 0; c < cams.size(); ++c)
+      for (const StoreEntry& e : cams[c])
+        std::printf("cam%zu frame %3lld id %lld host %.3f ms device %.3f ms\n", c, (long long)e.meta.frame,
+                    (long long)e.meta.frame_id, double(e.meta.host_time_ns % 1000000000000ull) * 1e-6,
+                    double(e.meta.device_time_ns % 1000000000000ull) * 1e-6);
+  }
+
   // Ids consecutive, timestamps increasing one period apart (within the tolerance).
   // On a host that did not keep up, frames may be missing: only the order is checked.
-  static void CheckStream(const std::vector<StoreEntry>& v, int frames, bool realtime, int slip = 0) {
+  static void CheckStream(const std::vector<StoreEntry>& v, int frames, bool realtime, int slip = 0,
+                          double period_s = kPeriodS) {
     if (!realtime) {
       ASSERT_LE(int(v.size()), frames);
       for (size_t k = 1; k < v.size(); ++k) {
@@ -133,7 +165,7 @@ class FakeGigE : public ::testing::Test {
       const int periods = int(b.frame - a.frame);
       skipped += periods - 1;
       const double dt = double(b.host_time_ns - a.host_time_ns) * 1e-9;
-      EXPECT_NEAR(dt, periods * kPeriodS, 2 * kToleranceS) << "entry " << k << ", " << periods << " periods";
+      EXPECT_NEAR(dt, periods * period_s, 2 * 0.25 * period_s) << "entry " << k << ", " << periods << " periods";
     }
     EXPECT_LE(skipped, slip);
   }
@@ -159,33 +191,81 @@ TEST_F(FakeGigE, ListShowsBothCamerasWithIdAndSerial) {
 
 TEST_F(FakeGigE, RecordAllWithSoftwareTriggerIsComplete) {
   const std::string session = *dir_ / "take";
+  constexpr int kFrames = 20;  // 2 s at 10 fps
   mocap::testing::HostLatencyProbe probe;
-  const auto r = net_->RunInside(Record("--seconds 2 --fps 20 --trigger software --out " + session));
-  const bool realtime = HostKeptUp(probe);
+  const auto r = net_->RunInside(Record("--seconds 2 --fps 10 --trigger software --out " + session));
+  bool realtime = HostKeptUp(probe);
   ASSERT_EQ(r.status, 0) << r.output;
   const SessionInfo info = ReadSessionInfo(session);
-  EXPECT_EQ(info.frame_count, 40);
+  EXPECT_EQ(info.frame_count, kFrames);
   ASSERT_EQ(info.cameras, (std::vector<std::string>{"cam0", "cam1"}));
   const json& cap = info.extra["capture"];
   EXPECT_EQ(cap["state"], "complete");
+  EXPECT_EQ(cap["trigger"], "software");
+  // The recorder is a process of its own, which the probe does not see: a trigger it
+  // sent late (it says so) may merge with the next in one fake-camera tick, and that
+  // index then has no frame.
+  const int64_t late = cap["totals"]["late_triggers"].get<int64_t>();
+  if (realtime && late > 0) {
+    std::printf("the recorder sent %lld software trigger(s) late: the real-time checks are left "
+                "out of this run\n", (long long)late);
+    realtime = false;
+  }
   EXPECT_EQ(cap["cameras"][0]["serial"], "MOCAPGV01");
   EXPECT_EQ(cap["cameras"][1]["serial"], "MOCAPGV02");
   FrameStoreReader store(session);
   const auto cams = ByCamera(store);
-  for (const auto& v : cams) CheckStream(v, 40, realtime);
+  if (const double fake_late = FakeCameraLateS(cams, kFakeTickS); realtime && fake_late > kMaxHostLatencyS) {
+    std::printf("a fake camera took a frame %.1f ms after its tick (limit %.1f ms): the host ran it "
+                "late, and the real-time checks are left out of this run\n",
+                1e3 * fake_late, 1e3 * kMaxHostLatencyS);
+    realtime = false;
+  }
+  for (const auto& v : cams) {
+    ASSERT_FALSE(v.empty());
+    // The cameras answered triggers, under any load: a camera left free-running (as
+    // when setting the frame rate switched the trigger off) makes a frame per tick of
+    // its rate, and its counter runs far past the triggers sent.
+    EXPECT_LE(v.back().meta.frame_id - v.front().meta.frame_id, kFrames + 2);
+    CheckStream(v, kFrames, false);  // the order; the timing below, by the cameras' clocks
+  }
   const Image img = store.Read(cams[1][5]);
   EXPECT_EQ(img.width, 512);  // the fake camera's default Mono8 sensor
   EXPECT_EQ(img.bits, 8);
   if (!realtime) return;
-  for (const char* k : {"missing", "dropped_queue", "dropped_disk", "duplicates", "out_of_sync",
-                        "incomplete", "device_gaps"})
+  for (const char* k : {"missing", "dropped_queue", "dropped_disk", "duplicates", "incomplete",
+                        "device_gaps"})
     EXPECT_EQ(cap["totals"][k], 0) << k;
-  // Triggered together: the two cameras' frames of one index arrive together.
-  for (int k = 0; k < 40; ++k) {
-    const double d = (double(cams[0][size_t(k)].meta.host_time_ns) -
-                      double(cams[1][size_t(k)].meta.host_time_ns)) * 1e-9;
-    EXPECT_LT(std::fabs(d), kToleranceS) << "frame " << k;
+  if (HasFailure()) PrintStreams(cams);
+  // Triggered together: the two cameras' frames of one index are taken together, by
+  // their clocks (both fake cameras stamp frames with this host's CLOCK_MONOTONIC; when
+  // they reach the recorder is the fake cameras' scheduling, not the recorder's), unless
+  // the trigger reached the fake cameras just either side of one of their ticks (the
+  // two triggers go out some 0.1 ms apart): the two frames are then a tick apart, and
+  // the recorder must say so, both frames out of sync. A real camera, answering at
+  // once, has no such ticks.
+  ASSERT_EQ(cams[0].size(), size_t(kFrames));
+  ASSERT_EQ(cams[1].size(), size_t(kFrames));
+  int a_tick_apart = 0;
+  for (int k = 0; k < kFrames; ++k) {
+    const FrameMeta &a = cams[0][size_t(k)].meta, &b = cams[1][size_t(k)].meta;
+    ASSERT_EQ(a.frame, k);
+    ASSERT_EQ(b.frame, k);
+    const double apart = std::fabs(double(a.device_time_ns) - double(b.device_time_ns)) * 1e-9;
+    if (std::fabs(apart - kFakeTickS) < kTriggerToleranceS) {
+      ++a_tick_apart;
+    } else {
+      EXPECT_LT(apart, kTriggerToleranceS) << "frame " << k;
+    }
+    // Each frame one period after the one before, give or take the fake camera's tick.
+    if (k > 0) {
+      const double dt = (double(a.device_time_ns) - double(cams[0][size_t(k - 1)].meta.device_time_ns)) * 1e-9;
+      EXPECT_NEAR(dt, kTriggerPeriodS, kFakeTickS + kTriggerToleranceS) << "frame " << k;
+    }
   }
+  std::printf("%d of %d triggers answered a fake-camera tick apart; %d frames out of sync\n",
+              a_tick_apart, kFrames, cap["totals"]["out_of_sync"].get<int>());
+  EXPECT_GE(cap["totals"]["out_of_sync"], 2 * a_tick_apart);
 }
 
 TEST_F(FakeGigE, RecordAllFreeRunningDropsNothing) {

@@ -64,6 +64,45 @@ TEST(FrameMatcher, DeviceClockFarFromTheHostIsNotFollowed) {
   EXPECT_NEAR(double(last), 99.0, FrameMatcher::kMaxHostLagS * kSyncFps + 1);
 }
 
+// A triggered camera whose answer to each trigger comes after a latency that varies from
+// 0 to 0.7 periods (as a camera that takes its frames on a clock of its own does, or a
+// host that is slow to take them) with its own clock stamping the answer as late: each
+// frame is one trigger, and its counter says which.
+TEST(FrameMatcher, TriggeredFramesOfVaryingLatencyAreCountedOntoTheirIndex) {
+  constexpr int kFrames = 200;
+  auto latency = [](int k) { return uint64_t((k * 37) % 8) * kPeriodNs / 10; };  // 0..0.7 p
+  // Frames not on their trigger's index (misplaced or dropped as duplicates).
+  auto misplaced = [&](bool triggered) {
+    FrameMatcher m(1, kSyncFps, 0.25 / kSyncFps, triggered);
+    m.SetStart(kT0);
+    int wrong = 0;
+    for (int k = 0; k < kFrames; ++k) {
+      const uint64_t t = kT0 + uint64_t(k) * kPeriodNs + latency(k);
+      const auto r = m.Assign(0, t, t - 1000, 5000 + k);
+      if (r.duplicate || r.frame != k) ++wrong;
+    }
+    return wrong;
+  };
+  EXPECT_EQ(misplaced(true), 0);
+  // By the clocks alone most of the same frames land elsewhere.
+  EXPECT_GT(misplaced(false), kFrames / 2);
+}
+
+TEST(FrameMatcher, TriggerTheCameraMissedLeavesItsIndexEmpty) {
+  // Triggers 0-4 answered, trigger 5 missed, 6-9 answered: the counter steps by one
+  // across the miss, the host clock by two periods, and the host clock rules.
+  FrameMatcher m(1, kSyncFps, 0.25 / kSyncFps, true);
+  m.SetStart(kT0);
+  int64_t id = 100;
+  for (int k = 0; k < 10; ++k) {
+    if (k == 5) continue;
+    const uint64_t t = kT0 + uint64_t(k) * kPeriodNs + 200000;
+    const auto r = m.Assign(0, t, t, id++);
+    EXPECT_EQ(r.frame, k);
+    EXPECT_FALSE(r.duplicate) << k;
+  }
+}
+
 TEST(FrameMatcher, GapsDuplicatesAndOutOfSyncAreTold) {
   FrameMatcher m(2, kSyncFps, 0.25 / kSyncFps);
   m.SetStart(kT0);
