@@ -591,6 +591,10 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
   } else if (opt.stop && opt.stop->load()) {
     sum.ended = "stopped";
     sum.message = "stopped before the end";
+  } else if (std::all_of(st.begin(), st.end(), [](const auto& s) { return s->rep.status == "ended"; })) {
+    // Every source ended (replays shorter than the take): the session is what they gave.
+    sum.ended = "sources-ended";
+    sum.message = "every camera's source ended before the take did";
   } else {
     sum.ended = "complete";
   }

@@ -81,7 +81,7 @@ struct RecordSummary {
   int frame_count = 0;  // frames per camera in the session (the last index + 1)
   std::vector<CameraReport> cameras;
   bool disk_full = false;
-  std::string ended;    // "complete" | "stopped" | "disk-full" | "write-error" | "no-frames"
+  std::string ended;    // "complete" | "stopped" | "sources-ended" | "disk-full" | "write-error" | "no-frames"
   std::string message;  // why it ended early
   double seconds = 0;   // wall time of the recording
   int64_t bytes = 0;    // bytes of frame data written

@@ -8,6 +8,7 @@
 #include "core/fileio.h"
 #include "formats/bvh.h"
 #include "formats/c3d.h"
+#include "formats/session.h"
 #include "formats/trc.h"
 #include "test_util.h"
 
@@ -238,6 +239,10 @@ TEST(Cli, LiveRecordingThatLabelsNothingSaysWhy) {
   EXPECT_EQ(r.status, 1) << r.out;
   EXPECT_NE(r.out.find("every camera's source ended before the take did: " + tmp / "again" + " holds 1 of the 30 frames"),
             std::string::npos) << r.out;
+  // session.json says so too, and holds what was recorded.
+  const SessionInfo again = ReadSessionInfo(tmp / "again");
+  EXPECT_EQ(again.extra["capture"]["state"], "sources-ended");
+  EXPECT_EQ(again.frame_count, 1);
   // The synthetic performer in its set: labelled, no warning.
   r = RunCli("capture record" + live + " --out " + tmp / "ok");
   ASSERT_EQ(r.status, 0) << r.out;
