@@ -397,6 +397,8 @@ constexpr double kMaxIntrinsicsRmsPx = 5.0;
 constexpr double kMaxFocalRelativeSd = 0.05;
 constexpr double kMaxFocalImageWidths = 50.0;
 constexpr double kNoiseFloorPx = 0.1;
+// Two views whose every corner is within this of the other's are one view.
+constexpr double kSameViewPx = 0.5;
 
 IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& input, const TargetSpec& target,
                                       int width, int height, const IntrinsicsOptions& opt) {
@@ -423,14 +425,31 @@ IntrinsicsSummary CalibrateIntrinsics(const std::vector<BoardView>& input, const
     } else {
       usable[i] = true;
     }
+    // A view the same as an earlier one (the same image given twice, or a board and
+    // camera that did not move) adds no information, but would count as independent
+    // evidence in the fit and in its standard deviations.
+    for (size_t j = 0; usable[i] && j < i; ++j) {
+      if (!usable[j] || all[j].ids != all[i].ids) continue;
+      double far = 0;
+      for (size_t k = 0; k < all[i].px.size(); ++k) far = std::max(far, (all[i].px[k] - all[j].px[k]).norm());
+      if (far < kSameViewPx) {
+        usable[i] = false;
+        s.views[i].used = false;
+        s.views[i].reason = "the same view as " + all[j].name;
+      }
+    }
   }
   auto count = [&] { return static_cast<int>(std::count(usable.begin(), usable.end(), true)); };
   if (count() < opt.min_views) {
     std::string list;
     for (size_t i = 0; i < missing.size() && i < 5; ++i) list += (i ? ", " : "") + missing[i];
+    int same = 0;
+    for (const ViewQuality& q : s.views) same += q.reason.rfind("the same view as ", 0) == 0;
     throw Error("intrinsics: only " + std::to_string(count()) + " of " + std::to_string(all.size()) +
-                " views show the target " + target.text + " (need " + std::to_string(opt.min_views) +
-                ")" + (list.empty() ? "" : "; not found in " + list));
+                " views show the target " + target.text + (same ? " as views of their own" : "") + " (need " +
+                std::to_string(opt.min_views) + ")" + (list.empty() ? "" : "; not found in " + list) +
+                (missing.size() > 5 ? " and " + std::to_string(missing.size() - 5) + " more" : "") +
+                (same ? "; " + std::to_string(same) + " are the same view as another" : ""));
   }
   Fit fit;
   std::vector<const BoardView*> used;

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -58,6 +60,41 @@ void WriteResidualPlot(const std::string& path, const Camera& cam, int camera,
   std::vector<uchar> png;
   if (!cv::imencode(".png", img, png)) throw Error(path + ": cannot encode the plot");
   WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+}
+
+double IntrinsicsShiftPx(const Intrinsics& given, const Intrinsics& refined) {
+  double worst = 0;
+  for (int i = 0; i <= 8; ++i)
+    for (int j = 0; j <= 8; ++j) {
+      const Eigen::Vector2d px(given.width * i / 8.0, given.height * j / 8.0);
+      const Eigen::Vector2d xn = given.Undistort(px);
+      double xd = 0, yd = 0;
+      refined.Distort(xn.x(), xn.y(), &xd, &yd);
+      const Eigen::Vector2d moved(refined.fx * xd + refined.cx, refined.fy * yd + refined.cy);
+      const double d = (moved - px).norm();
+      worst = std::isfinite(d) ? std::max(worst, d) : std::numeric_limits<double>::infinity();
+    }
+  return worst;
+}
+
+std::vector<std::string> IntrinsicsShiftWarnings(const Rig& given, const Rig& refined,
+                                                 const std::vector<double>& rms_px) {
+  std::vector<std::string> out;
+  for (int c = 0; c < refined.size() && c < given.size(); ++c) {
+    const Intrinsics &a = given.cameras[size_t(c)].intrinsics, &b = refined.cameras[size_t(c)].intrinsics;
+    const double shift = IntrinsicsShiftPx(a, b);
+    const double rms = size_t(c) < rms_px.size() ? rms_px[size_t(c)] : 0;
+    if (shift <= std::max(2.0, 10 * rms)) continue;
+    char m[400];
+    std::snprintf(m, sizeof(m),
+                  "camera '%s': refining its intrinsics moved its projection by up to %.1f px (fx %.1f -> %.1f, "
+                  "cx %.1f -> %.1f, cy %.1f -> %.1f): views that do not fill the image and the depth do not "
+                  "determine the intrinsics; compare with `mocap calibrate intrinsics`, or calibrate without "
+                  "--refine-intrinsics",
+                  refined.cameras[size_t(c)].name.c_str(), shift, a.fx, b.fx, a.cx, b.cx, a.cy, b.cy);
+    out.push_back(m);
+  }
+  return out;
 }
 
 }  // namespace mocap::calib

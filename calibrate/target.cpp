@@ -59,8 +59,13 @@ int ArucoDictionary(const std::string& name, const std::string& spec) {
 cv::Mat ToGray(const Image& img) {
   if (img.bits == 8) return cv::Mat(img.height, img.width, CV_8U, const_cast<uint8_t*>(img.data.data())).clone();
   cv::Mat m16(img.height, img.width, CV_16U, const_cast<uint8_t*>(img.data.data()));
+  // 16-bit frames often hold fewer significant bits (10- or 12-bit sensors, a PGM of
+  // maximum value 1023): scaled by the brightest pixel, not by 1/256, the board keeps
+  // its contrast.
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(m16, &lo, &hi);
   cv::Mat m8;
-  m16.convertTo(m8, CV_8U, 1.0 / 256);
+  m16.convertTo(m8, CV_8U, 255.0 / std::max(hi, 255.0));
   return m8;
 }
 
@@ -214,8 +219,9 @@ TargetSpec TargetSpec::Parse(const std::string& text) {
                                                         : "aprilgrid:COLSxROWS:TAG:SPACING[:FAMILY]"));
   // OpenCV's chessboard detector needs at least 3 inner corners each way.
   const int least = t.type == TargetType::kChessboard ? 3 : 2;
-  if (std::sscanf(p[1].c_str(), "%dx%d", &t.cols, &t.rows) != 2 || t.cols < least || t.rows < least ||
-      t.cols > 200 || t.rows > 200)
+  int used = 0;
+  if (std::sscanf(p[1].c_str(), "%dx%d%n", &t.cols, &t.rows, &used) != 2 || used != int(p[1].size()) ||
+      t.cols < least || t.rows < least || t.cols > 200 || t.rows > 200)
     throw UsageError("target '" + text + "': bad size '" + p[1] + "' (COLSxROWS, each " + std::to_string(least) +
                      "..200)");
   t.square = ParsePositive(p[2], "the square side", text);
@@ -223,7 +229,11 @@ TargetSpec TargetSpec::Parse(const std::string& text) {
     t.marker = ParsePositive(p[3], "the marker side", text);
     if (t.marker >= t.square) throw UsageError("target '" + text + "': the marker must be smaller than the square");
     t.dictionary = p.size() > 4 ? p[4] : "4x4_50";
-    ArucoDictionary(t.dictionary, text);
+    const auto dict = cv::aruco::getPredefinedDictionary(ArucoDictionary(t.dictionary, text));
+    const int markers = t.cols * t.rows / 2;  // on every other square
+    if (markers > dict->bytesList.rows)
+      throw UsageError("target '" + text + "': a " + p[1] + " ChArUco board needs " + std::to_string(markers) +
+                       " markers, dictionary " + t.dictionary + " has " + std::to_string(dict->bytesList.rows));
     // Boards with an even number of rows are laid out as OpenCV 4.6 lays them out, which
     // differs from older OpenCV's (docs/calibration.md); their corners are checked.
   } else if (t.type == TargetType::kAprilGrid) {
@@ -231,6 +241,13 @@ TargetSpec TargetSpec::Parse(const std::string& text) {
     t.dictionary = p.size() > 4 ? p[4] : "tag36h11";
     if (t.dictionary != "tag36h11" && t.dictionary != "tag25h9" && t.dictionary != "tag16h5")
       throw UsageError("target '" + text + "': unknown AprilTag family '" + t.dictionary + "'");
+    TagFamily fam;
+    fam.name = t.dictionary;
+    fam.f = fam.name == "tag36h11" ? tag36h11_create() : fam.name == "tag25h9" ? tag25h9_create() : tag16h5_create();
+    const int codes = int(fam.f->ncodes);
+    if (t.cols * t.rows > codes)
+      throw UsageError("target '" + text + "': a " + p[1] + " AprilGrid needs " + std::to_string(t.cols * t.rows) +
+                       " tags, " + t.dictionary + " has " + std::to_string(codes));
   }
   return t;
 }

@@ -112,8 +112,10 @@ BoardPattern BoardPattern::AprilGrid(int cols, int rows, double tag, double spac
   b.cell_ = tag * (1 + spacing);
   b.modules_ = fam->width_at_border;
   if (static_cast<uint32_t>(cols * rows) > fam->ncodes) {
+    const std::string msg = "aprilgrid: a " + std::to_string(cols) + "x" + std::to_string(rows) + " grid needs " +
+                            std::to_string(cols * rows) + " tags, " + family + " has " + std::to_string(fam->ncodes);
     destroy(fam);
-    throw UsageError("aprilgrid: " + family + " has only " + std::to_string(fam->ncodes) + " tags");
+    throw UsageError(msg);
   }
   const int border = (fam->total_width - fam->width_at_border) / 2;
   const double mod = tag / b.modules_;

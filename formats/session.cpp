@@ -96,6 +96,8 @@ std::string CameraNameProblem(const std::string& name) {
   for (unsigned char c : name)
     if (c == '/' || c == '\\' || c < 0x20 || c == 0x7f)
       return "camera name '" + name + "' holds a path separator or control character";
+  // detections.csv separates its fields with commas and does not quote them.
+  if (name.find(',') != std::string::npos) return "camera name '" + name + "' holds a comma";
   return "";
 }
 

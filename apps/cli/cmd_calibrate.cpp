@@ -251,7 +251,18 @@ int RunBoardRig(const RigArgs& a) {
   for (auto& t : pool) t.join();
   prog.Done();
   if (!failure.empty()) throw Error(failure);
-  const calib::BoardRigSummary s = calib::CalibrateRigFromBoards(views, spec, opt, &rig);
+  const Rig given = rig;
+  calib::BoardRigSummary s = calib::CalibrateRigFromBoards(views, spec, opt, &rig);
+  {
+    std::vector<double> rms;
+    for (const auto& q : s.cameras) rms.push_back(q.rms_px);
+    if (opt.refine_intrinsics)
+      for (const std::string& w : calib::IntrinsicsShiftWarnings(given, rig, rms)) s.warnings.push_back(w);
+    if (s.rms_px > calib::kHighRmsPx)
+      s.warnings.push_back("the reprojection RMS, " + FormatNumber(s.rms_px) +
+                           " px, is far above corner noise: is the target (" + a.target +
+                           ") the board that was filmed, and are the intrinsics this rig's?");
+  }
   // Quality figures, in rig.json and in the report, as the wand path writes them.
   nlohmann::json cams = nlohmann::json::array();
   Report r;
@@ -309,7 +320,7 @@ Runner SetupRig(CLI::App* app) {
     RequireDir(a->session, "session");
     // Every output is checked before the work, so that none is written when another fails.
     for (const std::string* o : {&a->out, &a->report, &a->report_html}) {
-      if (o->empty()) continue;
+      if (o->empty() && o != &a->out) continue;  // --out is required: empty is a usage error
       RequireOutput(*o);
       RequireOutputOutsideSession(*o, a->session, o == &a->out);
     }
@@ -342,7 +353,18 @@ Runner SetupRig(CLI::App* app) {
     a->opt.refine_existing = !a->init.empty();
     const Detections det = SessionDetections(a->session, info);
     WarnDetectionsOutsideImages(det, rig);
-    const calib::WandSummary s = calib::CalibrateRigFromWand(det, a->opt, &rig);
+    const Rig given = rig;
+    calib::WandSummary s = calib::CalibrateRigFromWand(det, a->opt, &rig);
+    {
+      std::vector<double> rms;
+      for (const auto& q : s.cameras) rms.push_back(q.rms_px);
+      if (a->opt.refine_intrinsics)
+        for (const std::string& w : calib::IntrinsicsShiftWarnings(given, rig, rms)) s.warnings.push_back(w);
+      if (s.rms_px > calib::kHighRmsPx)
+        s.warnings.push_back("the reprojection RMS, " + FormatNumber(s.rms_px) +
+                             " px, is far above centroid noise: are the wand spacings (--wand " + a->wand +
+                             ") the wand's, and the intrinsics this rig's?");
+    }
     // Quality figures, in rig.json and in the report.
     nlohmann::json cams = nlohmann::json::array();
     Report r;
@@ -376,13 +398,19 @@ Runner SetupRig(CLI::App* app) {
                               {"wand_spacings", a->opt.wand.spacings},
                               {"rms_px", s.rms_px},
                               {"frames_used", s.frames_used},
-                              {"wand_length_mean_mm", s.wand_length_mean_mm},
-                              {"wand_length_sd_mm", s.wand_length_std_mm},
-                              {"wand_length_sd_from_noise_mm", s.wand_length_noise_std_mm},
-                              {"wand_length_joint_mean_mm", s.wand_length_joint_mean_mm},
-                              {"wand_length_joint_sd_mm", s.wand_length_joint_std_mm},
                               {"cameras", cams},
                               {"warnings", s.warnings}};
+    if (a->opt.wand.NumMarkers() > 1) {
+      quality["wand_length_mean_mm"] = s.wand_length_mean_mm;
+      quality["wand_length_sd_mm"] = s.wand_length_std_mm;
+      quality["wand_length_sd_from_noise_mm"] = s.wand_length_noise_std_mm;
+      quality["wand_length_joint_mean_mm"] = s.wand_length_joint_mean_mm;
+      quality["wand_length_joint_sd_mm"] = s.wand_length_joint_std_mm;
+    } else {
+      // One LED: no length to measure, and the rig's scale is arbitrary (so are its
+      // ray residuals' millimetres) until `calibrate floor --scale` or an L-frame sets it.
+      quality["scale"] = "arbitrary";
+    }
     WriteRigJson(a->out, rig, {{"calibration", quality}});
     if (!a->plots.empty()) {
       fs::create_directories(a->plots);
@@ -422,7 +450,7 @@ Runner SetupFloor(CLI::App* app) {
     RequireDir(a->session, "session");
     RequireFile(a->rig, "rig");
     for (const std::string* o : {&a->out, &a->report}) {
-      if (o->empty()) continue;
+      if (o->empty() && o != &a->out) continue;  // --out is required: empty is a usage error
       RequireOutput(*o);
       RequireOutputOutsideSession(*o, a->session, o == &a->out);
     }

@@ -281,7 +281,7 @@ Runner SetupReconstruct(CLI::App* app) {
     RequireDir(a->session, "session");
     const std::string rig_path = a->rig.empty() ? (fs::path(a->session) / "rig.json").string() : a->rig;
     for (const std::string* o : {&a->out, &a->report, &a->report_html}) {
-      if (o->empty()) continue;
+      if (o->empty() && o != &a->out) continue;  // --out is required: empty is a usage error
       RequireOutput(*o);
       RequireOutputOutsideSession(*o, a->session);
       if (SamePath(*o, rig_path)) throw UsageError(*o + ": the output would replace the calibration it reads");

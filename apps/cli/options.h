@@ -27,6 +27,7 @@ inline void RequireFile(const std::string& p, const char* what) {
 }
 // Parent folder of an output must exist.
 inline void RequireOutput(const std::string& p) {
+  if (p.empty()) throw UsageError("--out must name a file");
   const auto parent = std::filesystem::path(p).parent_path();
   if (!parent.empty() && !std::filesystem::is_directory(parent))
     throw Error(p + ": output folder " + parent.string() + " does not exist");
@@ -113,6 +114,7 @@ inline std::string FormatNumber(double v) {
 }
 // An output folder (created when missing): its parent must exist, and it must not be a file.
 inline void RequireOutputFolder(const std::string& p) {
+  if (p.empty()) throw UsageError("--out must name a folder");
   if (std::filesystem::exists(p) && !std::filesystem::is_directory(p))
     throw Error(p + ": output folder is a file");
   if (!std::filesystem::exists(p)) RequireOutput(p);

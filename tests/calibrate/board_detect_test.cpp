@@ -5,6 +5,7 @@
 #include <cmath>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <map>
 
 #include "board_util.h"
@@ -25,6 +26,8 @@ Camera OneCamera(const std::string& spec) {
 // A point found farther than this from its true position is on the wrong square: the
 // next square is 20 px or more away on these boards, sub-pixel errors are far below.
 constexpr double kWrongPx = 3.0;
+// The same image at two bit depths: its corners agree to far below the corner noise.
+constexpr double kSameCornerPx = 0.02;
 
 struct DetectionFigures {
   int views_found = 0, points = 0, true_points = 0, partial_views = 0, wrong_ids = 0;
@@ -96,6 +99,35 @@ TEST(BoardDetect, Charuco) {
   EXPECT_EQ(f.wrong_ids, 0);
   EXPECT_GE(f.views_found, 10);
   EXPECT_GT(f.partial_views, 0);
+}
+
+// A 10-bit sensor's frames in 16-bit images (values 0-1023, as a PGM of maximum value
+// 1023 or a 16-bit PNG holds them): found as the 8-bit frames are, at the same corners.
+TEST(BoardDetect, TenBitFramesInSixteenBitImages) {
+  const Camera cam = OneCamera("ring:1:800x600");
+  const TargetSpec spec = TargetSpec::Parse("chessboard:7x5:0.03");
+  const synth::BoardPattern board = PatternFor(spec);
+  Rig rig;
+  rig.cameras.push_back(cam);
+  synth::BoardViewsOptions vo;
+  vo.views = 12;
+  vo.seed = 4;
+  int compared = 0;
+  for (const CameraPose& pose : synth::MakeBoardPoses(rig, board, vo)) {
+    const Image eight = synth::RenderBoardView(cam, board, pose, synth::BoardRenderOptions(), compared, 0);
+    Image ten(eight.width, eight.height, 16);
+    for (size_t i = 0; i < eight.data.size(); ++i) {
+      const uint16_t v = uint16_t(eight.data[i]) * 4;  // 0..1020
+      std::memcpy(ten.data.data() + 2 * i, &v, 2);
+    }
+    BoardView a, b;
+    if (!DetectTarget(eight, spec, &a)) continue;
+    ASSERT_TRUE(DetectTarget(ten, spec, &b)) << "view " << compared;
+    ASSERT_EQ(a.ids, b.ids);
+    for (size_t k = 0; k < a.px.size(); ++k) EXPECT_LT((a.px[k] - b.px[k]).norm(), kSameCornerPx);
+    ++compared;
+  }
+  EXPECT_GE(compared, 4);
 }
 
 TEST(BoardDetect, AprilGrid) {

@@ -23,6 +23,50 @@ int RunCli(const std::string& args) {
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
 }
 
+struct Output {
+  int status;
+  std::string text;  // stdout and stderr
+};
+Output RunCliOutput(const std::string& args) {
+  FILE* p = popen((std::string(MOCAP_CLI) + " " + args + " 2>&1").c_str(), "r");
+  std::string out;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
+  const int st = pclose(p);
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+
+// What a calibration that cannot be right says: a wrong wand spacing, intrinsics the
+// views cannot determine, an empty --out; and what a single LED's rig.json does not
+// claim (a wand length of 0 mm).
+TEST(CalibrateCli, SaysWhenTheResultCannotBeTrusted) {
+  if (!std::filesystem::exists(MOCAP_CLI)) GTEST_SKIP() << "mocap binary not built";
+  mocap::testing::TempDir tmp("calib-cli-warn");
+  ASSERT_EQ(RunCli("synth wand --out " + (tmp / "w3") + " --rig ring:3 --wand 0.2,0.3 --frames 300"), 0);
+  // 0.25,0.25 for a 0.2,0.3 wand: exit 0 (a rig is written) but the RMS is named.
+  Output o = RunCliOutput("calibrate rig " + (tmp / "w3") + " --wand 0.25,0.25 --out " + (tmp / "wrong.json"));
+  EXPECT_EQ(o.status, 0) << o.text;
+  EXPECT_NE(o.text.find("is far above centroid noise: are the wand spacings (--wand 0.25,0.25)"), std::string::npos)
+      << o.text;
+  o = RunCliOutput("calibrate rig " + (tmp / "w3") + " --wand 0.2,0.3 --out " + (tmp / "right.json"));
+  EXPECT_EQ(o.status, 0) << o.text;
+  EXPECT_EQ(o.text.find("far above"), std::string::npos) << o.text;
+  EXPECT_EQ(o.text.find("refining its intrinsics"), std::string::npos) << o.text;
+  // An empty --out is a usage error, before any work.
+  EXPECT_EQ(RunCli("calibrate rig " + (tmp / "w3") + " --wand 0.2,0.3 --out ''"), 2);
+  // One LED, intrinsics refined from a wave that covers a fifth of each image: the
+  // refinement moves them by tens of pixels (fy 6% off in the probe that found it).
+  ASSERT_EQ(RunCli("synth wand --out " + (tmp / "led") + " --rig ring:4 --wand 0 --frames 300"), 0);
+  o = RunCliOutput("calibrate rig " + (tmp / "led") + " --wand 0 --refine-intrinsics --out " + (tmp / "led.json"));
+  EXPECT_EQ(o.status, 0) << o.text;
+  EXPECT_NE(o.text.find("refining its intrinsics moved its projection by up to"), std::string::npos) << o.text;
+  const auto q = nlohmann::json::parse(ReadFile(tmp / "led.json"))["calibration"];
+  EXPECT_EQ(q["scale"], "arbitrary");
+  EXPECT_FALSE(q.contains("wand_length_mean_mm"));
+  EXPECT_FALSE(q.contains("wand_length_sd_mm"));
+}
+
 TEST(CalibrateCli, TwoCamerasAndReorderedSessionsCompareWithTheTruth) {
   if (!std::filesystem::exists(MOCAP_CLI)) GTEST_SKIP() << "mocap binary not built";
   mocap::testing::TempDir tmp("calib-cli-two");

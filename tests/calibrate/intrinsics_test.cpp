@@ -61,11 +61,27 @@ TEST(Intrinsics, ViewsThatDoNotDetermineTheCameraAreRefused) {
   MOCAP_REQUIRE_SHARED_DATA(data);
   const TargetSpec spec = TargetSpec::Parse("chessboard:9x6:0.025");
   const std::vector<BoardView> views = LeftViews(data, spec);
-  // One view three times: the fit is good, but the focal length is not pinned down.
-  const std::vector<BoardView> same = {views[0], views[0], views[0]};
+  // One view three times: the fit would be good, but the focal length not pinned down.
+  // The copies are told apart as the same view, under either lens model (the fisheye
+  // fit had calibrated from four copies, fx 554.7 with an sd of 2.9 px, truth ~536).
+  for (LensModel model : {LensModel::kPinholeRadtan, LensModel::kFisheyeKB}) {
+    IntrinsicsOptions opt;
+    opt.model = model;
+    const std::vector<BoardView> same = {views[0], views[0], views[0], views[0]};
+    try {
+      CalibrateIntrinsics(same, spec, 640, 480, opt);
+      ADD_FAILURE() << "a repeated view calibrated";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("3 are the same view as another"), std::string::npos) << e.what();
+    }
+  }
+  // Views all facing the camera, each its own: the fit does not pin the focal length.
+  std::vector<BoardView> facing = {views[0], views[0], views[0]};
+  for (size_t v = 1; v < facing.size(); ++v)
+    for (auto& p : facing[v].px) p += Eigen::Vector2d(3.0 * double(v), 2.0 * double(v));  // the board slid
   try {
-    CalibrateIntrinsics(same, spec, 640, 480, IntrinsicsOptions());
-    ADD_FAILURE() << "a repeated view calibrated";
+    CalibrateIntrinsics(facing, spec, 640, 480, IntrinsicsOptions());
+    ADD_FAILURE() << "views that do not determine the camera calibrated";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("do not determine the camera"), std::string::npos) << e.what();
   }
@@ -108,6 +124,21 @@ TEST(TargetSpec, ParsesAndRejects) {
   EXPECT_THROW(TargetSpec::Parse("chessboard:9x6"), UsageError);
   EXPECT_THROW(TargetSpec::Parse("circles:9x6:0.1"), UsageError);
   EXPECT_THROW(TargetSpec::Parse("chessboard:9x6:-1"), UsageError);
+  EXPECT_THROW(TargetSpec::Parse("chessboard:9x6x3:0.025"), UsageError);
+  EXPECT_THROW(TargetSpec::Parse("chessboard:9x6abc:0.025"), UsageError);
+  // More markers or tags than the dictionary holds: said at once, with the counts.
+  auto message = [](const std::string& spec) {
+    try {
+      TargetSpec::Parse(spec);
+    } catch (const UsageError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(message("aprilgrid:30x30:0.03:0.3").find("needs 900 tags, tag36h11 has 587"), std::string::npos);
+  EXPECT_NE(message("aprilgrid:7x6:0.03:0.3:tag16h5").find("needs 42 tags, tag16h5 has 30"), std::string::npos);
+  EXPECT_NE(message("charuco:11x11:0.03:0.02").find("needs 60 markers, dictionary 4x4_50 has 50"), std::string::npos);
+  EXPECT_EQ(message("charuco:11x11:0.03:0.02:4x4_100"), "accepted");
 }
 
 }  // namespace

@@ -244,7 +244,8 @@ TEST(DamagedTrc, ASkippedOrRepeatedFrameNumberIsAnErrorAtItsRow) {
 
 TEST(SessionJson, CameraNamesMustBeFolderNames) {
   testing::TempDir tmp("session-names");
-  for (const char* name : {"../x", "a/b", "..", ""}) {
+  // A comma too: detections.csv, which names cameras, does not quote its fields.
+  for (const char* name : {"../x", "a/b", "..", "", "a,b"}) {
     WriteFileAtomic(tmp / "session.json", std::string(R"({"format":"mocap-session/1","fps":100,"frame_count":1,"cameras":[")") +
                                               name + "\"]}");
     EXPECT_THROW(ReadSessionInfo(tmp.str()), Error) << name;
