@@ -3,6 +3,7 @@
 #include "calibrate/wand.h"
 
 #include <algorithm>
+#include <limits>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -89,6 +90,12 @@ using Vec2 = Eigen::Vector2d;
 using Vec3 = Eigen::Vector3d;
 
 double MeanFocal(const Camera& c) { return 0.5 * (c.intrinsics.fx + c.intrinsics.fy); }
+
+// A camera of a rig being refined has moved when its pairs' two-view wand error is this
+// many times the rig's typical pair error, and at least kMinBumpPx (0.1 px centroids
+// give some 0.07 px; a camera moved 5 cm in a 6-camera ring, 1.1 px).
+constexpr double kBumpOverTypical = 5.0;
+constexpr double kMinBumpPx = 0.5;
 
 // ---------------------------------------------------------------- extraction
 
@@ -240,33 +247,91 @@ class Initialiser {
   }
 
   // Re-poses cameras of a given rig whose observations disagree with the others
-  // (a bumped camera); returns their indices.
+  // (a bumped camera); returns their indices. Each pair of cameras is judged by its own
+  // two-view fit of the wand (how far the wand triangulated from the two alone
+  // reprojects from what each saw): a pair with a moved camera disagrees, a pair of
+  // unmoved ones does not. A camera is judged by the lower median of its pairs, so that
+  // it is named only when it disagrees with most of its partners (a moved camera spoils
+  // any triangulation it takes part in, and judging each camera against points the
+  // others triangulated named cameras that had not moved). The worst is re-posed from
+  // the others' points, and the rest judged again. A camera with fewer than two
+  // partners cannot be told from its partner and is left to the bundle adjustment.
   std::vector<int> StartFromRig() {
     const int C = rig_.size();
     for (int c = 0; c < C; ++c) Register(c, rig_.cameras[c].pose);
     std::vector<int> bumped;
-    for (int c = 0; c < C; ++c) {
-      TriangulateAll(c);
-      std::vector<double> errs;
-      const double f = MeanFocal(rig_.cameras[c]);
-      for (size_t fr = 0; fr < frames_.size(); ++fr) {
-        const int i = at_[fr][c];
-        if (i < 0 || !frames_[fr].valid) continue;
-        errs.push_back(FlipError(obs_[i], poses_[c], frames_[fr], nullptr) * f);
+    std::vector<bool> reposed(size_t(C), false);
+    std::vector<std::vector<double>> pair(size_t(C), std::vector<double>(size_t(C), -1));
+    auto judge = [&](int a, int b) { pair[size_t(a)][size_t(b)] = pair[size_t(b)][size_t(a)] = PairErrorPx(a, b); };
+    for (int a = 0; a < C; ++a)
+      for (int b = a + 1; b < C; ++b) judge(a, b);
+    for (;;) {
+      std::vector<double> score(size_t(C), -1);
+      std::vector<double> scores;
+      for (int c = 0; c < C; ++c) {
+        std::vector<double> e;
+        for (int o = 0; o < C; ++o)
+          if (o != c && pair[size_t(c)][size_t(o)] >= 0) e.push_back(pair[size_t(c)][size_t(o)]);
+        if (e.size() < 2) continue;
+        std::sort(e.begin(), e.end());
+        score[size_t(c)] = e[(e.size() - 1) / 2];
+        scores.push_back(score[size_t(c)]);
       }
-      if (errs.size() < 10) continue;
-      std::nth_element(errs.begin(), errs.begin() + errs.size() / 2, errs.end());
-      if (errs[errs.size() / 2] > opt_.bumped_threshold_px) {
-        CameraPose pose;
-        if (!PnP(c, &pose))
-          throw Error("wand calibration: camera '" + rig_.cameras[c].name +
-                      "' moved and cannot be re-posed from the new wave");
-        poses_[c] = pose;
-        bumped.push_back(c);
-      }
+      if (scores.empty()) break;
+      // Moved: far above what the rig's unmoved pairs show (their centroid noise), and
+      // above kMinBumpPx; or above bumped_threshold_px whatever the others show.
+      std::nth_element(scores.begin(), scores.begin() + scores.size() / 2, scores.end());
+      const double typical = scores[scores.size() / 2];
+      double worst_px = std::min(opt_.bumped_threshold_px, std::max(kMinBumpPx, kBumpOverTypical * typical));
+      int worst = -1;
+      for (int c = 0; c < C; ++c)
+        if (!reposed[size_t(c)] && score[size_t(c)] > worst_px) worst = c, worst_px = score[size_t(c)];
+      if (worst < 0) break;
+      TriangulateAll(worst);
+      CameraPose pose;
+      if (!PnP(worst, &pose))
+        throw Error("wand calibration: camera '" + rig_.cameras[worst].name +
+                    "' moved and cannot be re-posed from the new wave");
+      poses_[worst] = pose;
+      reposed[size_t(worst)] = true;
+      bumped.push_back(worst);
+      for (int o = 0; o < C; ++o)
+        if (o != worst) judge(worst, o);
     }
     TriangulateAll(-1);
+    std::sort(bumped.begin(), bumped.end());
     return bumped;
+  }
+
+  // The median over the frames cameras a and b share of the RMS reprojection error (px,
+  // by the mean of their focal lengths) of the wand triangulated from the two alone;
+  // -1 with fewer than 10 such frames.
+  double PairErrorPx(int a, int b) const {
+    std::vector<double> errs;
+    const double f = 0.5 * (MeanFocal(rig_.cameras[a]) + MeanFocal(rig_.cameras[b]));
+    for (size_t fr = 0; fr < at_.size(); ++fr) {
+      if (at_[fr][a] < 0 || at_[fr][b] < 0) continue;
+      const WandObservation &oa = obs_[at_[fr][a]], &ob = obs_[at_[fr][b]];
+      double best = std::numeric_limits<double>::infinity();
+      for (int fl = 0; fl < (n_ == 1 ? 1 : 2); ++fl) {
+        double err = 0;
+        for (int i = 0; i < n_ && std::isfinite(err); ++i) {
+          Vec3 X;
+          const Vec2 xa = oa.xn[i], xb = ob.xn[fl ? n_ - 1 - i : i];
+          bool ok1 = false, ok2 = false;
+          if (TriangulateNormalized({poses_[a], poses_[b]}, {xa, xb}, &X)) {
+            err += (ProjectNormalized(poses_[a], X, &ok1) - xa).squaredNorm() +
+                   (ProjectNormalized(poses_[b], X, &ok2) - xb).squaredNorm();
+          }
+          if (!ok1 || !ok2) err = std::numeric_limits<double>::infinity();  // behind a camera
+        }
+        best = std::min(best, err);
+      }
+      errs.push_back(std::isfinite(best) ? f * std::sqrt(best / (2 * n_)) : 1e9);
+    }
+    if (errs.size() < 10) return -1;
+    std::nth_element(errs.begin(), errs.begin() + errs.size() / 2, errs.end());
+    return errs[errs.size() / 2];
   }
 
   const std::vector<CameraPose>& poses() const { return poses_; }

@@ -41,7 +41,8 @@ struct WandOptions {
   double outlier_sigmas = 5.0;       // observations beyond this many robust sigmas are dropped
   bool refine_intrinsics = false;    // also adjust fx, fy, cx, cy and the first two distortion terms
   bool refine_existing = false;      // start from the poses of the rig given (a bumped camera is re-posed)
-  double bumped_threshold_px = 4.0;  // a camera whose median error exceeds this is re-posed when refining
+  double bumped_threshold_px = 4.0;  // refining: a camera whose pairs' wand error exceeds this is re-posed
+                                     // (and one far above the rig's typical pair error, see wand.cpp)
   int max_iterations = 100;          // per adjustment
   int threads = 2;                   // Ceres threads
   bool upright = true;               // rotate the result so that Z points up (cameras mounted upright)

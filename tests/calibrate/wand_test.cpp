@@ -200,9 +200,42 @@ TEST(WandRefine, BumpedCameraIsReposed) {
   const RigComparison c = CompareRigs(old, truth, false);
   EXPECT_LT(c.max_centre_error_m, kCentreTolShortM);
   EXPECT_LT(Rad2Deg(c.max_angle_error_rad), kAngleTolShortDeg);
-  bool named = false;
-  for (const auto& m : s.warnings) named |= m.find("'cam3' had moved") != std::string::npos;
-  EXPECT_TRUE(named);
+  // cam3 is named, and no other camera.
+  int named = 0, others = 0;
+  for (const auto& m : s.warnings) {
+    named += m.find("'cam3' had moved") != std::string::npos;
+    others += m.find("had moved") != std::string::npos && m.find("'cam3'") == std::string::npos;
+  }
+  EXPECT_EQ(named, 1);
+  EXPECT_EQ(others, 0);
+}
+
+// A camera moved 5 cm or 20 cm along its x axis in a ring of 6: it alone is named (the
+// points the others triangulated had named every camera, the moved one spoiling them),
+// and an unmoved rig names none.
+TEST(WandRefine, OnlyTheMovedCameraIsNamed) {
+  const Rig truth = synth::MakeStudioRig(synth::ParseRigSpec("ring:6"));
+  const synth::WandWaveOptions wo = ShortThreeMarkerWave();
+  const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
+  for (double moved_m : {0.0, 0.05, 0.2}) {
+    Rig old = truth;
+    old.cameras[3].pose.tvec.x() += moved_m;
+    WandOptions opt;
+    opt.wand.spacings = wo.spacings;
+    opt.refine_existing = true;
+    const WandSummary s = CalibrateRigFromWand(w.detections, opt, &old);
+    std::vector<std::string> named;
+    std::string all;
+    for (const auto& m : s.warnings)
+      if (m.find("had moved") != std::string::npos) named.push_back(m), all += m + "; ";
+    if (moved_m == 0) {
+      EXPECT_TRUE(named.empty()) << all;
+    } else {
+      ASSERT_EQ(named.size(), 1u) << moved_m << " m: " << all;
+      EXPECT_NE(named[0].find("'cam3'"), std::string::npos) << all;
+    }
+    EXPECT_LT(CompareRigs(old, truth, false).max_centre_error_m, kCentreTolShortM) << moved_m;
+  }
 }
 
 // Intrinsics that are a little off (as from a board calibration done at another focus,
