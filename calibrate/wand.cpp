@@ -44,6 +44,9 @@ std::vector<double> WandSpec::Offsets() const {
 WandSpec WandSpec::Parse(const std::string& text) {
   WandSpec w;
   w.spacings.clear();
+  // getline drops a trailing empty field ("0.5,"); hex floats are not spacings anyone writes.
+  if (!text.empty() && text.back() == ',')
+    throw UsageError("--wand '" + text + "': expected spacings in metres like 0.5 or 0.2,0.3");
   std::stringstream ss(text);
   std::string item;
   while (std::getline(ss, item, ',')) {
@@ -54,7 +57,7 @@ WandSpec WandSpec::Parse(const std::string& text) {
     } catch (...) {
       pos = 0;
     }
-    if (pos == 0 || pos != item.size())
+    if (pos == 0 || pos != item.size() || item.find_first_of("xXpP") != std::string::npos)
       throw UsageError("--wand '" + text + "': expected spacings in metres like 0.5 or 0.2,0.3");
     w.spacings.push_back(v);
   }
@@ -99,26 +102,35 @@ constexpr double kMinBumpPx = 0.5;
 
 // ---------------------------------------------------------------- extraction
 
-// Picks the wand out of one camera's centroids of one frame; false when it is not
-// there unambiguously.
-bool ExtractOne(const std::vector<Centroid>& cs, const Camera& cam, const WandOptions& opt,
-                WandObservation* o) {
+// Why a camera's frame gave no wand observation.
+enum class Extract { kFound, kNone, kAmbiguous, kTooMany };
+
+// Centroids of one camera's frame beyond which the 3-marker wand is not searched for
+// (the triples grow as the cube: 32 centroids are 4960).
+constexpr int kMaxWandCentroids = 32;
+
+// Picks the wand out of one camera's centroids of one frame; kFound when it is there
+// unambiguously.
+Extract ExtractOne(const std::vector<Centroid>& cs, const Camera& cam, const WandOptions& opt,
+                   WandObservation* o) {
   const int n = opt.wand.NumMarkers();
   const Intrinsics& K = cam.intrinsics;
   const double f = MeanFocal(cam);
   if (n <= 2) {
-    if (static_cast<int>(cs.size()) != n) return false;
+    if (static_cast<int>(cs.size()) < n) return Extract::kNone;
+    if (static_cast<int>(cs.size()) > n) return Extract::kAmbiguous;
     o->n = n;
     for (int i = 0; i < n; ++i) o->px[i] = Vec2(cs[i].x, cs[i].y);
     if (n == 2) {
-      if ((o->px[0] - o->px[1]).norm() < 3.0) return false;
+      if ((o->px[0] - o->px[1]).norm() < 3.0) return Extract::kNone;
       if (o->px[1].x() < o->px[0].x()) std::swap(o->px[0], o->px[1]);
     }
     for (int i = 0; i < n; ++i) o->xn[i] = K.Undistort(o->px[i]);
-    return true;
+    return Extract::kFound;
   }
   const int m = static_cast<int>(cs.size());
-  if (m < 3 || m > 8) return false;
+  if (m < 3) return Extract::kNone;
+  if (m > kMaxWandCentroids) return Extract::kTooMany;
   std::vector<Vec2> xn(m);
   for (int i = 0; i < m; ++i) xn[i] = K.Undistort(Vec2(cs[i].x, cs[i].y));
   const double r = opt.wand.spacings[0] / opt.wand.Length();
@@ -144,7 +156,7 @@ bool ExtractOne(const std::vector<Centroid>& cs, const Camera& cam, const WandOp
         const double t = am.dot(ab) / (len * len);
         const double d_fwd = std::abs(t - r), d_rev = std::abs(t - (1 - r));
         if (std::min(d_fwd, d_rev) > opt.ratio_tol) continue;
-        if (++found > 1) return false;  // two candidate wands: ambiguous
+        if (++found > 1) return Extract::kAmbiguous;  // two candidate wands
         // Order so that the image ratio matches the wand's (a hint; the flip is
         // settled geometrically later).
         const int order[3] = {d_fwd <= d_rev ? e0 : e1, mid, d_fwd <= d_rev ? e1 : e0};
@@ -154,7 +166,7 @@ bool ExtractOne(const std::vector<Centroid>& cs, const Camera& cam, const WandOp
           o->xn[k] = xn[order[k]];
         }
       }
-  return found == 1;
+  return found == 1 ? Extract::kFound : Extract::kNone;
 }
 
 // The unambiguous "centre" of an observation: the middle marker, the midpoint of two
@@ -735,24 +747,44 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
 
   // 1. The wand in every camera and frame.
   std::vector<WandObservation> obs;
-  std::vector<int> views(C, 0);
+  std::vector<std::string> early_warnings;
+  std::vector<int> views(C, 0), ambiguous(C, 0), crowded(C, 0);
   for (int f = 0; f < det.num_frames(); ++f)
     for (int c = 0; c < C; ++c) {
       WandObservation o;
       o.frame = f;
       o.camera = c;
-      if (!ExtractOne(det.frames[f][c], rig->cameras[c], opt, &o)) continue;
+      const Extract e = ExtractOne(det.frames[f][c], rig->cameras[c], opt, &o);
+      ambiguous[c] += e == Extract::kAmbiguous;
+      crowded[c] += e == Extract::kTooMany;
+      if (e != Extract::kFound) continue;
       obs.push_back(o);
       ++views[c];
     }
   for (int c = 0; c < C; ++c) {
+    // Frames left out for stray centroids (reflections, other markers), said as such:
+    // they do show the wand, but not unambiguously.
+    std::string strays;
+    if (ambiguous[c] > 0 || crowded[c] > 0) {
+      strays = "; " + std::to_string(ambiguous[c] + crowded[c]) + " frames left out for stray centroids (";
+      if (ambiguous[c] > 0)
+        strays += std::to_string(ambiguous[c]) + (n <= 2 ? " with more centroids than the wand's markers"
+                                                          : " with two or more candidate wands");
+      if (crowded[c] > 0)
+        strays += std::string(ambiguous[c] > 0 ? ", " : "") + std::to_string(crowded[c]) + " with over " +
+                  std::to_string(kMaxWandCentroids) + " centroids";
+      strays += "): mask reflections, or remove other markers from the volume";
+    }
     if (views[c] == 0)
       throw Error("wand calibration: camera '" + rig->cameras[c].name + "' never saw the wand (no frame with " +
-                  std::to_string(n) + " marker" + (n > 1 ? "s" : "") + " in a line)");
+                  (n > 2 ? "3 markers in a line" : "exactly " + std::to_string(n) + " marker" + (n > 1 ? "s" : "")) +
+                  ")" + strays);
     if (views[c] < opt.min_views_per_camera)
       throw Error("wand calibration: camera '" + rig->cameras[c].name + "' saw the wand in only " +
                   std::to_string(views[c]) + " frames (need " +
-                  std::to_string(opt.min_views_per_camera) + ")");
+                  std::to_string(opt.min_views_per_camera) + ")" + strays);
+    if (!strays.empty() && ambiguous[c] + crowded[c] > det.num_frames() / 10)
+      early_warnings.push_back("camera '" + rig->cameras[c].name + "': " + strays.substr(2));
     // Points along a single image line cannot fix a pose.
     Vec2 mean = Vec2::Zero();
     int k = 0;
@@ -855,6 +887,7 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
 
   // 5. Quality.
   WandSummary s;
+  s.warnings = early_warnings;
   s.converged = bs.converged;
   s.message = bs.message;
   s.iterations = bs.iterations;

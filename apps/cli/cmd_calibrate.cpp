@@ -114,6 +114,8 @@ Runner SetupIntrinsics(CLI::App* app) {
   return [a] {
     const calib::TargetSpec spec = calib::TargetSpec::Parse(a->target);
     if (!ParseLensModel(a->model, &a->opt.model)) throw UsageError("--model: unknown lens model '" + a->model + "'");
+    // The name is what a session's camera folder and detections.csv call the camera.
+    if (const std::string why = CameraNameProblem(a->name); !why.empty()) throw UsageError("--name: " + why);
     Validate(a->opt, "intrinsics");
     RequireOutput(a->out);
     RequireNotAnInput(a->out, a->images);
@@ -442,8 +444,10 @@ Runner SetupFloor(CLI::App* app) {
   app->add_option("session", a->session, "session of the static L-frame (or floor markers)")->required();
   app->add_option("--rig", a->rig, "the calibrated rig")->required();
   app->add_option("--out", a->out, "rig.json to write (may be the same file)")->required();
-  app->add_option("--lframe", a->lframe, "cs200, lframe4 or x,y,z;x,y,z;x,y,z (see docs/calibration.md)");
-  app->add_flag("--floor-markers", a->floor_markers, "markers resting on the floor: level the floor only");
+  CLI::Option* lframe =
+      app->add_option("--lframe", a->lframe, "cs200, lframe4 or x,y,z;x,y,z;x,y,z (see docs/calibration.md)");
+  app->add_flag("--floor-markers", a->floor_markers, "markers resting on the floor: level the floor only")
+      ->excludes(lframe);
   app->add_flag("--scale", a->opt.with_scale, "also set the rig's scale from the L-frame (one-LED rigs)");
   app->add_option("--report", a->report, "write the quality figures as JSON");
   return [a] {

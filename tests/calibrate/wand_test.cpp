@@ -186,6 +186,46 @@ synth::WandWaveOptions ShortThreeMarkerWave() {
   return wo;
 }
 
+// Stray centroids (reflections, other markers) beside the wand: frames with up to 32
+// centroids are searched (8 had been the limit: 5 strays a frame on average left out 38%
+// of the frames), frames left out for strays are counted and warned of, and a camera
+// that the strays leave with too few frames is told so, not that it never saw the wand.
+TEST(WandDegenerate, StrayCentroidsAreSearchedThroughAndTold) {
+  const Rig truth = synth::MakeStudioRig(synth::ParseRigSpec("ring:3"));
+  synth::WandWaveOptions wo = ShortThreeMarkerWave();
+  wo.spurious_per_frame = 5;
+  WandOptions opt;
+  opt.wand.spacings = wo.spacings;
+  {
+    const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
+    Rig rig = IntrinsicsOnly(truth);
+    const WandSummary s = CalibrateRigFromWand(w.detections, opt, &rig);
+    EXPECT_GT(s.frames_used, wo.frames * 2 / 3);
+    EXPECT_LT(CompareRigs(rig, truth, false).max_centre_error_m, kCentreTolShortM);
+    bool told = false;
+    for (const auto& m : s.warnings) told |= m.find("frames left out for stray centroids") != std::string::npos;
+    EXPECT_TRUE(told);
+  }
+  wo.spurious_per_frame = 20;
+  const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
+  Rig rig = IntrinsicsOnly(truth);
+  try {
+    CalibrateRigFromWand(w.detections, opt, &rig);
+    ADD_FAILURE() << "calibrated through 20 strays a frame";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_EQ(m.find("never saw the wand"), std::string::npos) << m;
+    EXPECT_NE(m.find("frames left out for stray centroids"), std::string::npos) << m;
+  }
+}
+
+TEST(WandSpec, ParsesAndRejects) {
+  EXPECT_EQ(WandSpec::Parse("0.2,0.3").spacings.size(), 2u);
+  EXPECT_EQ(WandSpec::Parse("0").NumMarkers(), 1);
+  for (const char* bad : {"0.5,", ",0.5", "0x1p-1", "0.2,abc", "-0.5", "0.1,0.1,0.1"})
+    EXPECT_THROW(WandSpec::Parse(bad), UsageError) << bad;
+}
+
 TEST(WandRefine, BumpedCameraIsReposed) {
   const Rig truth = synth::MakeStudioRig();
   const synth::WandWaveOptions wo = ShortThreeMarkerWave();
