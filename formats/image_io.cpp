@@ -98,7 +98,8 @@ void CheckPnm(std::string_view b, const std::string& path) {
                 std::to_string(h) + " pixels need " + std::to_string(need) + " bytes of data");
 }
 
-// A JPEG's frame size, from its first start-of-frame marker.
+// A JPEG's frame size, from its start-of-frame marker, and an end-of-image marker after
+// its first scan.
 void CheckJpegSize(std::string_view b, const std::string& path) {
   size_t at = 2;
   while (at + 4 <= b.size()) {
@@ -113,9 +114,17 @@ void CheckJpegSize(std::string_view b, const std::string& path) {
     if (sof && at + 9 <= b.size()) {
       const auto u = [&](size_t i) { return uint64_t(static_cast<unsigned char>(b[i])); };
       CheckPixels(u(at + 7) << 8 | u(at + 8), u(at + 5) << 8 | u(at + 6), "JPEG", path, at);
+    }
+    if (m == 0xda) {
+      // The scan's entropy-coded data never holds 0xFF 0xD9 (a data 0xFF is followed by
+      // 0x00, restart markers are 0xD0-0xD7): without an end-of-image marker after the
+      // first scan the file was cut short, and the decoder would fill the rest grey.
+      if (b.find("\xff\xd9", at + 2) == std::string_view::npos)
+        throw Error(AtByte(path, static_cast<long long>(b.size())) +
+                    "JPEG cut short: no end-of-image marker after the image data");
       return;
     }
-    if (m == 0xda || len < 2) return;
+    if (len < 2) return;
     at += 2 + len;
   }
 }

@@ -195,6 +195,21 @@ std::string IntrinsicsFile(const std::string& session, const std::string& given)
   throw Error(session + ": no intrinsics (give --intrinsics RIG.json, or put intrinsics.json in the session)");
 }
 
+// Warnings of a rig calibration that cannot be trusted as it stands: an RMS far above
+// the noise (`noise_and_question` says which noise and what to check), and intrinsics a
+// refinement moved far (from `given`).
+template <class Summary>
+void WarnOfDoubtfulResult(const Rig& given, const Rig& rig, bool refined_intrinsics,
+                          const std::string& noise_and_question, Summary* s) {
+  std::vector<double> rms;
+  for (const auto& q : s->cameras) rms.push_back(q.rms_px);
+  if (refined_intrinsics)
+    for (const std::string& w : calib::IntrinsicsShiftWarnings(given, rig, rms)) s->warnings.push_back(w);
+  if (s->rms_px > calib::kHighRmsPx)
+    s->warnings.push_back("the reprojection RMS, " + FormatNumber(s->rms_px) + " px, is far above " +
+                          noise_and_question + ", and are the intrinsics this rig's?");
+}
+
 // `calibrate rig SESSION --target SPEC`: the board found in every camera's frames, then
 // the rig from the views that several cameras share.
 int RunBoardRig(const RigArgs& a) {
@@ -255,16 +270,8 @@ int RunBoardRig(const RigArgs& a) {
   if (!failure.empty()) throw Error(failure);
   const Rig given = rig;
   calib::BoardRigSummary s = calib::CalibrateRigFromBoards(views, spec, opt, &rig);
-  {
-    std::vector<double> rms;
-    for (const auto& q : s.cameras) rms.push_back(q.rms_px);
-    if (opt.refine_intrinsics)
-      for (const std::string& w : calib::IntrinsicsShiftWarnings(given, rig, rms)) s.warnings.push_back(w);
-    if (s.rms_px > calib::kHighRmsPx)
-      s.warnings.push_back("the reprojection RMS, " + FormatNumber(s.rms_px) +
-                           " px, is far above corner noise: is the target (" + a.target +
-                           ") the board that was filmed, and are the intrinsics this rig's?");
-  }
+  WarnOfDoubtfulResult(given, rig, opt.refine_intrinsics,
+                       "corner noise: is the target (" + a.target + ") the board that was filmed", &s);
   // Quality figures, in rig.json and in the report, as the wand path writes them.
   nlohmann::json cams = nlohmann::json::array();
   Report r;
@@ -357,16 +364,8 @@ Runner SetupRig(CLI::App* app) {
     WarnDetectionsOutsideImages(det, rig);
     const Rig given = rig;
     calib::WandSummary s = calib::CalibrateRigFromWand(det, a->opt, &rig);
-    {
-      std::vector<double> rms;
-      for (const auto& q : s.cameras) rms.push_back(q.rms_px);
-      if (a->opt.refine_intrinsics)
-        for (const std::string& w : calib::IntrinsicsShiftWarnings(given, rig, rms)) s.warnings.push_back(w);
-      if (s.rms_px > calib::kHighRmsPx)
-        s.warnings.push_back("the reprojection RMS, " + FormatNumber(s.rms_px) +
-                             " px, is far above centroid noise: are the wand spacings (--wand " + a->wand +
-                             ") the wand's, and the intrinsics this rig's?");
-    }
+    WarnOfDoubtfulResult(given, rig, a->opt.refine_intrinsics,
+                         "centroid noise: are the wand spacings (--wand " + a->wand + ") the wand's", &s);
     // Quality figures, in rig.json and in the report.
     nlohmann::json cams = nlohmann::json::array();
     Report r;

@@ -437,5 +437,18 @@ TEST(DamagedPng, BytesOfNoFrameFormatAreRefusedBeforeAnyDecoder) {
   EXPECT_EQ(DecodeImage("P5\n3 2\n255\n" + std::string("abcdef"), "ok.pgm").data[5], 'f');
 }
 
+// A JPEG cut short decodes, the missing part grey, with only libjpeg's warning on stderr:
+// a calibration then said "target not found". It is an error at the file's end.
+TEST(DamagedJpeg, AFileCutShortIsAnError) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const std::string good = ReadFile(data + "/calib/opencv-left/left01.jpg");
+  EXPECT_EQ(DecodeImage(good, "left01.jpg").width, 640);
+  const std::string cut = good.substr(0, good.size() / 2);
+  const std::string e = ErrorOf([&] { DecodeImage(cut, "cut.jpg"); });
+  EXPECT_NE(e.find("cut.jpg: byte " + std::to_string(cut.size()) + ": JPEG cut short"), std::string::npos) << e;
+  // Bytes after the end-of-image marker (as some cameras append) are no damage.
+  EXPECT_EQ(DecodeImage(good + std::string(64, '\0'), "padded.jpg").width, 640);
+}
+
 }  // namespace
 }  // namespace mocap
