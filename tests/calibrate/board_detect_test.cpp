@@ -38,12 +38,7 @@ struct DetectionFigures {
 DetectionFigures Measure(const Camera& cam, const std::string& target, int views, uint64_t seed) {
   const TargetSpec spec = TargetSpec::Parse(target);
   const synth::BoardPattern board = PatternFor(spec);
-  Rig rig;
-  rig.cameras.push_back(cam);
-  synth::BoardViewsOptions vo;
-  vo.views = views;
-  vo.seed = seed;
-  const auto poses = synth::MakeBoardPoses(rig, board, vo);
+  const auto poses = testing::OneCameraBoardPoses(cam, board, views, seed);
   const auto found = RenderAndDetect(cam, spec, board, poses, synth::BoardRenderOptions());
   DetectionFigures f;
   double sq = 0;
@@ -107,13 +102,8 @@ TEST(BoardDetect, TenBitFramesInSixteenBitImages) {
   const Camera cam = OneCamera("ring:1:800x600");
   const TargetSpec spec = TargetSpec::Parse("chessboard:7x5:0.03");
   const synth::BoardPattern board = PatternFor(spec);
-  Rig rig;
-  rig.cameras.push_back(cam);
-  synth::BoardViewsOptions vo;
-  vo.views = 12;
-  vo.seed = 4;
   int compared = 0;
-  for (const CameraPose& pose : synth::MakeBoardPoses(rig, board, vo)) {
+  for (const CameraPose& pose : testing::OneCameraBoardPoses(cam, board, 12, 4)) {
     const Image eight = synth::RenderBoardView(cam, board, pose, synth::BoardRenderOptions(), compared, 0);
     Image ten(eight.width, eight.height, 16);
     for (size_t i = 0; i < eight.data.size(); ++i) {

@@ -60,13 +60,9 @@ CalibrationRun Calibrate(const Camera& cam, const std::string& target, int n, ui
               void (*corrupt)(std::vector<BoardView>*) = nullptr) {
   const TargetSpec spec = TargetSpec::Parse(target);
   const synth::BoardPattern board = PatternFor(spec);
-  Rig rig;
-  rig.cameras.push_back(cam);
-  synth::BoardViewsOptions vo;
-  vo.views = n;
-  vo.seed = seed;
   CalibrationRun r;
-  r.views = RenderAndDetect(cam, spec, board, synth::MakeBoardPoses(rig, board, vo), synth::BoardRenderOptions());
+  r.views = RenderAndDetect(cam, spec, board, testing::OneCameraBoardPoses(cam, board, n, seed),
+                            synth::BoardRenderOptions());
   if (corrupt) corrupt(&r.views);
   IntrinsicsOptions opt;
   opt.model = cam.intrinsics.model;
@@ -141,13 +137,9 @@ TEST(BoardIntrinsics, FisheyeFromExactPointsSkipsDegenerateViews) {
   const Camera cam = RingCamera("ring:1:800x600:fisheye");
   const TargetSpec spec = TargetSpec::Parse("aprilgrid:6x5:0.03:0.3");
   const synth::BoardPattern board = PatternFor(spec);
-  Rig rig;
-  rig.cameras.push_back(cam);
-  synth::BoardViewsOptions vo;
-  vo.views = 12;
-  vo.seed = 13;
+  constexpr int kViews = 12;
   std::vector<BoardView> views;
-  for (const CameraPose& pose : synth::MakeBoardPoses(rig, board, vo)) {
+  for (const CameraPose& pose : testing::OneCameraBoardPoses(cam, board, kViews, 13)) {
     BoardView v;
     v.name = "view" + std::to_string(views.size());
     v.width = cam.intrinsics.width;
@@ -186,7 +178,7 @@ TEST(BoardIntrinsics, FisheyeFromExactPointsSkipsDegenerateViews) {
   EXPECT_NEAR(K.cx, T.cx, kExactKbParamPx);
   EXPECT_NEAR(K.cy, T.cy, kExactKbParamPx);
   EXPECT_LT(s.rms_px, kExactKbRmsPx);
-  EXPECT_EQ(s.views_used, vo.views);
+  EXPECT_EQ(s.views_used, kViews);
   const ViewQuality& q_line = s.views[views.size() - 2];
   const ViewQuality& q_empty = s.views[views.size() - 1];
   EXPECT_FALSE(q_line.used);

@@ -18,6 +18,17 @@ inline synth::BoardPattern PatternFor(const calib::TargetSpec& t) {
   }
 }
 
+// Board poses (world_from_board) that one camera sees, from data-synth's generator.
+inline std::vector<CameraPose> OneCameraBoardPoses(const Camera& cam, const synth::BoardPattern& board, int views,
+                                                   uint64_t seed) {
+  Rig rig;
+  rig.cameras.push_back(cam);
+  synth::BoardViewsOptions vo;
+  vo.views = views;
+  vo.seed = seed;
+  return synth::MakeBoardPoses(rig, board, vo);
+}
+
 // One camera's views of the board at `poses` (world_from_board), rendered and detected.
 inline std::vector<calib::BoardView> RenderAndDetect(const Camera& cam, const calib::TargetSpec& spec,
                                                      const synth::BoardPattern& board,
