@@ -338,6 +338,12 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     // Warm-up: take frames, keeping only the latest, until every camera has delivered a
     // few (cameras' first frames after starting are often irregular), then hand the
     // latest one's time to the main thread and wait for the start instant.
+    // Every frame taken is stamped with when the recorder took it.
+    auto grab = [&] {
+      const GrabStatus g = cam.Grab(fp.get(), 100, &err);
+      if (g == GrabStatus::kFrame) fp->received_ns = HostNowNs();
+      return g;
+    };
     bool pending = false;
     int warm_frames = 0;
     const bool paced = cam.Paced();
@@ -347,9 +353,8 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
         continue;
       }
-      const GrabStatus g = cam.Grab(fp.get(), 100, &err);
+      const GrabStatus g = grab();
       if (g == GrabStatus::kFrame) {
-        fp->received_ns = HostNowNs();
         pending = true;
         s.latest_time_ns = fp->host_time_ns;
         if (++warm_frames >= kWarmupFrames) s.got_first = true;
@@ -366,8 +371,7 @@ RecordSummary Record(const std::string& dir, std::vector<std::unique_ptr<CameraS
     const bool started = pending;
     while (started && !s.excluded && keep_recording(s, last_written_frame)) {
       if (!pending) {
-        const GrabStatus g = cam.Grab(fp.get(), 100, &err);
-        if (g == GrabStatus::kFrame) fp->received_ns = HostNowNs();
+        const GrabStatus g = grab();
         const auto now = Clock::now();
         if (g == GrabStatus::kTimeout) {
           if (now - last_seen > stall) {

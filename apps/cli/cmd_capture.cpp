@@ -360,9 +360,7 @@ Runner SetupRecord(CLI::App* app) {
       const int64_t requested = std::llround(a->o.seconds * a->o.fps);
       // Every camera's source ended (replays shorter than the take asked for): one
       // message, with what was recorded, not "the others".
-      const bool all_ended = std::all_of(s.cameras.begin(), s.cameras.end(),
-                                         [](const CameraReport& c) { return c.status == "ended"; });
-      if (all_ended)
+      if (s.ended == "sources-ended")
         throw Error("every camera's source ended before the take did: " + a->out + " holds " +
                     std::to_string(s.frame_count) + " of the " + std::to_string(requested) +
                     " frames asked for (the warm-up takes a replay's first " + std::to_string(kWarmupFrames - 1) + ")");

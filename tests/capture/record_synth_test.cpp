@@ -267,18 +267,25 @@ TEST(RecordSynth, CameraThatStopsIsReportedAndTheOthersGoOn) {
   EXPECT_EQ(have, s.cameras[0].written);
 }
 
+// A 100 fps take whose live consumer spends `sleep_us` on each frame, behind a live
+// queue of 2 frames; `got` counts the frames it was given.
+RecordOptions SlowLiveTake(double seconds, int sleep_us, std::atomic<int>* got) {
+  RecordOptions o;
+  o.fps = 100;
+  o.seconds = seconds;
+  o.live_queue_frames = 2;
+  o.live = [sleep_us, got](int, int64_t, const Frame&) {
+    usleep(useconds_t(sleep_us));
+    ++*got;
+  };
+  return o;
+}
+
 TEST(RecordSynth, SlowLiveConsumerDropsAreCountedAndTheRecordingIsWhole) {
   TempDir d("rec-live");
   auto cams = SynthCameras(2, /*realtime=*/true, "ring:2:160x128");
-  RecordOptions o;
-  o.fps = 100;
-  o.seconds = 0.5;
-  o.live_queue_frames = 2;
   std::atomic<int> got{0};
-  o.live = [&](int, int64_t, const Frame&) {
-    usleep(30000);  // far slower than 200 frames/s
-    ++got;
-  };
+  const RecordOptions o = SlowLiveTake(0.5, 30000, &got);  // far slower than 200 frames/s
   const RecordSummary s = Record(d / "take", cams, o);
   ASSERT_EQ(s.ended, "complete");
   int64_t live_dropped = 0;
@@ -296,15 +303,8 @@ TEST(RecordSynth, SlowLiveConsumerDropsAreCountedAndTheRecordingIsWhole) {
 TEST(RecordSynth, SlowLiveConsumerBehindUnpacedCamerasIsGivenEveryFrame) {
   TempDir d("rec-live-unpaced");
   auto cams = SynthCameras(2, /*realtime=*/false, "ring:2:160x128");
-  RecordOptions o;
-  o.fps = 100;
-  o.seconds = 0.2;
-  o.live_queue_frames = 2;
   std::atomic<int> got{0};
-  o.live = [&](int, int64_t, const Frame&) {
-    usleep(5000);
-    ++got;
-  };
+  const RecordOptions o = SlowLiveTake(0.2, 5000, &got);
   const RecordSummary s = Record(d / "take", cams, o);
   ASSERT_EQ(s.ended, "complete") << s.message;
   for (const CameraReport& c : s.cameras) {
