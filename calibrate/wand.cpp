@@ -84,7 +84,8 @@ bool WandOptions::IsValid(std::string* e) const {
   if (!(init_threshold_px > 0)) return *e = "init_threshold_px must be positive", false;
   if (max_iterations < 1) return *e = "max_iterations must be at least 1", false;
   if (threads < 1 || threads > 256) return *e = "threads must be 1..256", false;
-  return true;
+  if (!(fps > 0 && fps <= 1e6)) return *e = "fps must be in (0, 1e6]", false;
+  return mask.IsValid(e);
 }
 
 namespace {
@@ -174,6 +175,24 @@ Extract ExtractOne(const std::vector<Centroid>& cs, const Camera& cam, const Wan
 Vec2 CentreXn(const WandObservation& o) {
   if (o.n == 2) return 0.5 * (o.xn[0] + o.xn[1]);
   return o.xn[o.n / 2];
+}
+
+// The detection of `cs` taken for wand marker i, whose projection is proj[i]: the nearest
+// within `gate` px, and nearer to it than to any other marker's projection (so that no
+// detection is taken for two markers); -1 when there is none.
+int MarkerDetection(const std::vector<Centroid>& cs, const std::vector<Vec2>& proj,
+                    const std::vector<char>& proj_ok, int i, double gate) {
+  int best = -1;
+  double best_d = gate;
+  for (size_t j = 0; j < cs.size(); ++j) {
+    const double d = (Vec2(cs[j].x, cs[j].y) - proj[i]).norm();
+    if (d < best_d) best_d = d, best = static_cast<int>(j);
+  }
+  if (best < 0) return -1;
+  const Vec2 x(cs[best].x, cs[best].y);
+  for (size_t k = 0; k < proj.size(); ++k)
+    if (static_cast<int>(k) != i && proj_ok[k] && (x - proj[k]).norm() <= best_d) return -1;
+  return best;
 }
 
 Vec2 ProjectNormalized(const CameraPose& pose, const Vec3& X, bool* ok) {
@@ -728,15 +747,15 @@ Similarity UprightFrame(const Rig& rig, int reference, const std::vector<Vec3>& 
 
 // ---------------------------------------------------------------- the calibration
 
-WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, Rig* rig) {
+WandSummary CalibrateRigFromWand(const Detections& input, const WandOptions& opt, Rig* rig) {
   const auto t0 = std::chrono::steady_clock::now();
   std::string err;
   if (!opt.IsValid(&err)) throw UsageError("wand calibration: " + err);
   const int C = rig->size();
   if (C < 2) throw Error("wand calibration needs at least two cameras (the rig has " +
                          std::to_string(C) + ")");
-  if (det.num_cameras != C)
-    throw Error("wand calibration: the detections have " + std::to_string(det.num_cameras) +
+  if (input.num_cameras != C)
+    throw Error("wand calibration: the detections have " + std::to_string(input.num_cameras) +
                 " cameras, the rig " + std::to_string(C));
   for (const Camera& c : rig->cameras) {
     const Intrinsics& K = c.intrinsics;
@@ -745,10 +764,22 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
   }
   const int n = opt.wand.NumMarkers();
 
+  // 0. Static spots (reflections, lamps, other cameras' strobes) masked: a wand is never
+  // held still for most of a wave.
+  Detections masked;
+  std::vector<StaticSpot> spots;
+  long masked_detections = 0;
+  if (opt.mask.enabled) {
+    masked = input;
+    spots = MaskStaticDetections(&masked, opt.fps, opt.mask, &masked_detections);
+  }
+  const Detections& det = spots.empty() ? input : masked;
+
   // 1. The wand in every camera and frame.
   std::vector<WandObservation> obs;
-  std::vector<std::string> early_warnings;
   std::vector<int> views(C, 0), ambiguous(C, 0), crowded(C, 0);
+  // Camera frames left out for stray centroids, which the adjusted wand may take back.
+  std::vector<std::vector<char>> stray(det.num_frames(), std::vector<char>(C, 0));
   for (int f = 0; f < det.num_frames(); ++f)
     for (int c = 0; c < C; ++c) {
       WandObservation o;
@@ -757,24 +788,31 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
       const Extract e = ExtractOne(det.frames[f][c], rig->cameras[c], opt, &o);
       ambiguous[c] += e == Extract::kAmbiguous;
       crowded[c] += e == Extract::kTooMany;
+      stray[f][c] = e == Extract::kAmbiguous || e == Extract::kTooMany;
       if (e != Extract::kFound) continue;
       obs.push_back(o);
       ++views[c];
     }
+  // Frames left out for stray centroids (reflections, other markers), said as such: they
+  // do show the wand, but not unambiguously. `recovered` of them were taken back.
+  const auto strays_said = [&](int c, int recovered) {
+    if (ambiguous[c] == 0 && crowded[c] == 0) return std::string();
+    std::string t = std::to_string(ambiguous[c] + crowded[c]) + " frames with stray centroids (";
+    if (ambiguous[c] > 0)
+      t += std::to_string(ambiguous[c]) + (n <= 2 ? " with more centroids than the wand's markers"
+                                                  : " with two or more candidate wands");
+    if (crowded[c] > 0)
+      t += std::string(ambiguous[c] > 0 ? ", " : "") + std::to_string(crowded[c]) + " with over " +
+           std::to_string(kMaxWandCentroids) + " centroids";
+    t += ")";
+    if (recovered > 0) t += ", of which " + std::to_string(recovered) + " were picked out by the other cameras' wand";
+    const int lost = ambiguous[c] + crowded[c] - recovered;
+    if (lost > 0) t += "; " + std::to_string(lost) + " left out: mask reflections, or remove other markers from the volume";
+    return t;
+  };
   for (int c = 0; c < C; ++c) {
-    // Frames left out for stray centroids (reflections, other markers), said as such:
-    // they do show the wand, but not unambiguously.
-    std::string strays;
-    if (ambiguous[c] > 0 || crowded[c] > 0) {
-      strays = "; " + std::to_string(ambiguous[c] + crowded[c]) + " frames left out for stray centroids (";
-      if (ambiguous[c] > 0)
-        strays += std::to_string(ambiguous[c]) + (n <= 2 ? " with more centroids than the wand's markers"
-                                                          : " with two or more candidate wands");
-      if (crowded[c] > 0)
-        strays += std::string(ambiguous[c] > 0 ? ", " : "") + std::to_string(crowded[c]) + " with over " +
-                  std::to_string(kMaxWandCentroids) + " centroids";
-      strays += "): mask reflections, or remove other markers from the volume";
-    }
+    std::string strays = strays_said(c, 0);
+    if (!strays.empty()) strays = "; " + strays;
     if (views[c] == 0)
       throw Error("wand calibration: camera '" + rig->cameras[c].name + "' never saw the wand (no frame with " +
                   (n > 2 ? "3 markers in a line" : "exactly " + std::to_string(n) + " marker" + (n > 1 ? "s" : "")) +
@@ -783,8 +821,6 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
       throw Error("wand calibration: camera '" + rig->cameras[c].name + "' saw the wand in only " +
                   std::to_string(views[c]) + " frames (need " +
                   std::to_string(opt.min_views_per_camera) + ")" + strays);
-    if (!strays.empty() && ambiguous[c] + crowded[c] > det.num_frames() / 10)
-      early_warnings.push_back("camera '" + rig->cameras[c].name + "': " + strays.substr(2));
     // Points along a single image line cannot fix a pose.
     Vec2 mean = Vec2::Zero();
     int k = 0;
@@ -857,7 +893,59 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
   bo.refine_intrinsics = opt.refine_intrinsics;
   bo.max_iterations = opt.max_iterations;
   bo.threads = opt.threads;
-  const BundleSummary bs = RunWandBundle(bo, &p);
+  BundleSummary bs = RunWandBundle(bo, &p);
+
+  // 3b. Camera frames left out for stray centroids, taken back where the wand the other
+  // cameras see picks out its markers (each the nearest detection within 5 sigmas, and
+  // nearer to its marker's image than to the others'), then adjusted again.
+  std::vector<int> recovered(C, 0);
+  if (opt.recover_stray_frames) {
+    const double r = std::max(1, bs.residuals);
+    const double sigma = bs.rms_px / std::sqrt(2.0 * std::max(1e-3, 1.0 - double(bs.parameters) / r));
+    const double gate = 5 * std::max(sigma, 0.01);
+    std::vector<Vec2> proj(static_cast<size_t>(n));
+    std::vector<char> proj_ok(static_cast<size_t>(n));
+    const size_t before = p.obs.size();
+    for (int f = 0; f < det.num_frames(); ++f) {
+      if (!p.frame_used[f]) continue;
+      for (int c = 0; c < C; ++c) {
+        if (!stray[f][c]) continue;
+        const Camera& cam = p.cameras[c];
+        bool all = true;
+        for (int k = 0; k < n; ++k) all &= (proj_ok[k] = cam.Project(WandMarker(p, f, k), &proj[k])) != 0;
+        if (!all) continue;
+        WandObservation o;
+        o.frame = f;
+        o.camera = c;
+        o.n = n;
+        for (int k = 0; k < n && all; ++k) {
+          const int j = MarkerDetection(det.frames[f][c], proj, proj_ok, k, gate);
+          if (j < 0) {
+            all = false;
+            break;
+          }
+          o.px[k] = Vec2(det.frames[f][c][j].x, det.frames[f][c][j].y);
+          o.xn[k] = cam.intrinsics.Undistort(o.px[k]);
+        }
+        if (!all) continue;
+        p.obs.push_back(o);
+        ++recovered[c];
+      }
+    }
+    if (p.obs.size() > before) {
+      const double first_initial_rms = bs.initial_rms_px, first_seconds = bs.seconds;
+      const int first_iterations = bs.iterations, first_outliers = bs.outliers;
+      bs = RunWandBundle(bo, &p);
+      bs.initial_rms_px = first_initial_rms;
+      bs.seconds += first_seconds;
+      bs.iterations += first_iterations;
+      bs.outliers += first_outliers;
+    }
+  }
+  std::vector<std::string> early_warnings;
+  for (int c = 0; c < C; ++c)
+    if (ambiguous[c] + crowded[c] - recovered[c] > det.num_frames() / 10)
+      early_warnings.push_back("camera '" + rig->cameras[c].name + "': " + strays_said(c, recovered[c]));
 
   for (const Camera& c : p.cameras)
     if (!c.pose.rvec.allFinite() || !c.pose.tvec.allFinite() || !std::isfinite(c.intrinsics.fx))
@@ -888,6 +976,8 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
   // 5. Quality.
   WandSummary s;
   s.warnings = early_warnings;
+  s.static_spots = static_cast<int>(spots.size());
+  s.masked_detections = masked_detections;
   s.converged = bs.converged;
   s.message = bs.message;
   s.iterations = bs.iterations;
@@ -925,6 +1015,9 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
   for (int c = 0; c < C; ++c) {
     CameraQuality& q = s.cameras[c];
     q.name = rig->cameras[c].name;
+    q.static_spots = static_cast<int>(std::count_if(spots.begin(), spots.end(), [c](const StaticSpot& t) { return t.camera == c; }));
+    q.recovered_views = recovered[c];
+    s.recovered_views += recovered[c];
     q.views = static_cast<int>(std::count(seen[c].begin(), seen[c].end(), true));
     q.rms_px = q.points ? std::sqrt(sq[c] / q.points) : 0;
     q.ray_residual_mm = q.points ? 1000 * ray[c] / q.points : 0;
@@ -977,19 +1070,10 @@ WandSummary CalibrateRigFromWand(const Detections& det, const WandOptions& opt, 
           const Camera& cam = p.cameras[c];  // every camera is posed by now
           for (int k = 0; k < n; ++k) proj_ok[k] = cam.Project(WandMarker(p, f, k), &proj[k]);
           if (!proj_ok[i]) continue;
-          const Centroid* best = nullptr;
-          double best_d = gate;
-          for (const Centroid& d : det.frames[f][c]) {
-            const double dist = (Vec2(d.x, d.y) - proj[i]).norm();
-            if (dist < best_d) best_d = dist, best = &d;
-          }
-          if (!best) continue;
-          bool nearest_is_i = true;
-          for (int k = 0; k < n && nearest_is_i; ++k)
-            if (k != i && proj_ok[k] && (Vec2(best->x, best->y) - proj[k]).norm() <= best_d) nearest_is_i = false;
-          if (!nearest_is_i) continue;
+          const int j = MarkerDetection(det.frames[f][c], proj, proj_ok, i, gate);
+          if (j < 0) continue;
           used[e].push_back(&cam);
-          xs.push_back(Vec2(best->x, best->y));
+          xs.push_back(Vec2(det.frames[f][c][j].x, det.frames[f][c][j].y));
         }
         ok = used[e].size() >= 2 && TriangulatePixels(used[e], xs, &ends[e]);
       }

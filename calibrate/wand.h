@@ -17,6 +17,7 @@
 
 #include "core/detections.h"
 #include "core/rig.h"
+#include "core/static_mask.h"
 
 namespace mocap::calib {
 
@@ -46,6 +47,13 @@ struct WandOptions {
   int max_iterations = 100;          // per adjustment
   int threads = 2;                   // Ceres threads
   bool upright = true;               // rotate the result so that Z points up (cameras mounted upright)
+  // Static spots (reflections, lamps, other cameras' strobes) are masked before the wand
+  // is looked for; the wave's frame rate gives the mask its minimum duration.
+  StaticMaskOptions mask;
+  double fps = 120;
+  // After the first adjustment, a camera's frame left out for stray centroids is taken
+  // back when the wand the other cameras see picks its markers out of them.
+  bool recover_stray_frames = true;
   bool IsValid(std::string* error) const;
 };
 
@@ -57,6 +65,8 @@ struct CameraQuality {
   int outliers = 0;             // observations dropped as outliers
   double rms_px = 0;            // sqrt(mean squared 2D reprojection error)
   double ray_residual_mm = 0;   // mean distance of the 3D marker to the observation's ray
+  int static_spots = 0;         // static spots masked in this camera's view
+  int recovered_views = 0;      // frames with stray centroids taken back from the other cameras' wand
   double coverage = 0;          // fraction of a 8 x 8 grid of image cells holding points
   bool poor_coverage = false;
   std::string warning;          // empty when nothing to say
@@ -73,6 +83,9 @@ struct WandSummary {
   bool converged = false;
   std::string message;          // why the solver stopped
   int frames_used = 0;
+  int static_spots = 0;         // masked, over all cameras
+  long masked_detections = 0;   // the detections removed with them
+  int recovered_views = 0;      // camera frames with stray centroids taken back, over all cameras
   int observations = 0;         // 2D marker observations in the adjustment
   int parameters = 0;           // free parameters (gauge removed)
   int iterations = 0;

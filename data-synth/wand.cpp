@@ -24,6 +24,7 @@ bool WandWaveOptions::IsValid(std::string* e) const {
   if (!(missing_fraction >= 0 && missing_fraction < 1)) return *e = "missing_fraction must be in [0, 1)", false;
   if (!(outlier_fraction >= 0 && outlier_fraction < 1)) return *e = "outlier_fraction must be in [0, 1)", false;
   if (!(spurious_per_frame >= 0 && spurious_per_frame <= 1000)) return *e = "spurious_per_frame must be 0..1000", false;
+  if (reflections < 0 || reflections > 1000) return *e = "reflections must be 0..1000", false;
   if (!(volume_max.array() > volume_min.array()).all()) return *e = "volume_max must exceed volume_min", false;
   return true;
 }
@@ -107,6 +108,14 @@ WandWave SynthesizeWandWave(const Rig& rig, const WandWaveOptions& opt) {
   w.detections.Resize(opt.frames, rig.size());
   w.markers.resize(opt.frames);
   std::poisson_distribution<int> spurious(opt.spurious_per_frame > 0 ? opt.spurious_per_frame : 1.0);
+  // Static spots: their own generator, so that a wave with them is the same wave.
+  std::vector<std::vector<Eigen::Vector2d>> spots(rig.size());
+  std::mt19937_64 spot_rng(opt.seed ^ 0x5f0a7e11u);
+  for (int ci = 0; ci < rig.size(); ++ci)
+    for (int s = 0; s < opt.reflections; ++s)
+      spots[ci].emplace_back(u(spot_rng) * (rig.cameras[ci].intrinsics.width - 1),
+                             u(spot_rng) * (rig.cameras[ci].intrinsics.height - 1));
+  std::normal_distribution<double> spot_noise(0.0, 1.0);
   for (int f = 0; f < opt.frames; ++f) {
     const double t = f / opt.fps;
     Eigen::Vector3d c, d;
@@ -138,6 +147,20 @@ WandWave SynthesizeWandWave(const Rig& rig, const WandWaveOptions& opt) {
         }
       }
       std::shuffle(cs.begin(), cs.end(), rng);
+      // A spot merges with a marker passing over it: the blob is taken for the marker.
+      const size_t markers = cs.size();
+      for (const Eigen::Vector2d& s : spots[ci]) {
+        bool merged = false;
+        for (size_t k = 0; k < markers; ++k) merged |= std::hypot(cs[k].x - s.x(), cs[k].y - s.y()) < opt.merge_px;
+        if (merged) continue;
+        Centroid b;
+        b.x = s.x() + opt.noise_px * spot_noise(spot_rng);
+        b.y = s.y() + opt.noise_px * spot_noise(spot_rng);
+        b.area = 9;
+        b.intensity = 900;
+        const size_t at = static_cast<size_t>(u(spot_rng) * static_cast<double>(cs.size() + 1));
+        cs.insert(cs.begin() + static_cast<long>(std::min(at, cs.size())), b);
+      }
     }
   }
   return w;
@@ -170,7 +193,8 @@ void WriteWandSession(const std::string& dir, const Rig& rig, const WandWave& wa
   nlohmann::json j = {{"spacings", opt.spacings},   {"noise_px", opt.noise_px},
                       {"missing_fraction", opt.missing_fraction},
                       {"outlier_fraction", opt.outlier_fraction},
-                      {"spurious_per_frame", opt.spurious_per_frame}, {"seed", opt.seed}};
+                      {"spurious_per_frame", opt.spurious_per_frame},
+                      {"reflections", opt.reflections}, {"seed", opt.seed}};
   WriteFileAtomic((fs::path(dir) / "truth" / "wand.json").string(), j.dump(2) + "\n");
   // session.json last: a reader never sees a session without its detections.
   WriteSessionInfo(dir, info);

@@ -19,6 +19,7 @@ struct WandWaveOptions {
   double missing_fraction = 0;             // detections dropped at random
   double outlier_fraction = 0;             // detections moved by 3..30 px (reflections, merges)
   double spurious_per_frame = 0;           // mean count of extra blobs per camera and frame
+  int reflections = 0;                     // static bright spots per camera, in every frame (noise_px jitter)
   double merge_px = 4;                     // markers closer than this in an image are not detected
   Eigen::Vector3d volume_min{-2.3, -2.3, 0.1};  // the wand's centre stays in this box, metres
   Eigen::Vector3d volume_max{2.3, 2.3, 2.5};

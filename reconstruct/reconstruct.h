@@ -9,6 +9,7 @@
 #include "core/markerset.h"
 #include "core/parallel.h"  // ParallelFor, for the callers that spread frames over threads
 #include "core/rig.h"
+#include "core/static_mask.h"
 #include "core/skeleton.h"
 #include "reconstruct/detect.h"
 #include "reconstruct/fill.h"
@@ -18,27 +19,6 @@
 #include "reconstruct/triangulate.h"
 
 namespace mocap {
-
-// Static bright spots in a camera's view (reflections, lamps): a detection that stays
-// put, to a fraction of a pixel, for nearly the whole take is no marker on a performer.
-// Their detections are removed before correspondence.
-struct StaticMaskOptions {
-  bool enabled = true;
-  double radius_px = 0.3;     // detections this close to a spot's mean position belong to it
-  double min_fraction = 0.9;  // share of the take's frames a spot must be seen in
-  double min_seconds = 2.0;   // shorter takes are not masked (a performer may hold still)
-  bool IsValid(std::string* error) const;
-};
-
-struct StaticSpot {
-  int camera = 0;
-  double x = 0, y = 0;  // mean position, distorted pixels
-  int frames = 0;       // frames it was seen in
-};
-
-// Finds the static spots of every camera and removes their detections from `det`.
-std::vector<StaticSpot> MaskStaticDetections(Detections* det, double fps, const StaticMaskOptions& opt,
-                                             long* removed = nullptr);
 
 struct ReconstructOptions {
   StaticMaskOptions mask;

@@ -323,6 +323,9 @@ Runner SetupRig(CLI::App* app) {
   app->add_option("--report-html", a->report_html,
                   "write a visual calibration report (HTML: residual maps, wand lengths, coverage)");
   app->add_flag("--refine-intrinsics", a->opt.refine_intrinsics, "also adjust fx, fy, cx, cy, k1, k2");
+  app->add_option("--static-mask", a->opt.mask.enabled,
+                  "wand: mask static spots (reflections, lamps, other cameras' strobes) before finding the wand")
+      ->capture_default_str();
   app->add_option("--threads", a->opt.threads, "solver threads");
   return [a] {
     if (a->wand.empty() == a->target.empty()) throw UsageError("give one of --wand SPACINGS or --target SPEC");
@@ -344,8 +347,9 @@ Runner SetupRig(CLI::App* app) {
       throw UsageError("--report-html is written for wand calibrations only");
     if (!a->target.empty()) return RunBoardRig(*a);
     a->opt.wand = calib::WandSpec::Parse(a->wand);
-    Validate(a->opt, "calibrate rig");
     const SessionInfo info = ReadSessionInfo(a->session);
+    a->opt.fps = info.fps;
+    Validate(a->opt, "calibrate rig");
     std::string intr = a->intrinsics;
     if (!a->init.empty()) intr = a->init;
     if (intr.empty()) {
@@ -372,6 +376,8 @@ Runner SetupRig(CLI::App* app) {
     r.Add("calibrate", "rms", s.rms_px, "px");
     r.Add("calibrate", "initial rms", s.initial_rms_px, "px");
     r.Add("calibrate", "frames used", s.frames_used, "");
+    if (s.static_spots > 0) r.Add("calibrate", "static spots masked", s.static_spots, "");
+    if (s.recovered_views > 0) r.Add("calibrate", "views taken back from strays", s.recovered_views, "");
     if (a->opt.wand.NumMarkers() >= 2) {
       r.Add("calibrate", "wand length mean", s.wand_length_mean_mm, "mm", std::to_string(1000 * a->opt.wand.Length()));
       r.Add("calibrate", "wand length sd", s.wand_length_std_mm, "mm");
@@ -391,6 +397,7 @@ Runner SetupRig(CLI::App* app) {
       r.Add("camera " + q.name, "points", q.points, "");
       cams.push_back({{"name", q.name}, {"rms_px", q.rms_px}, {"ray_residual_mm", q.ray_residual_mm},
                       {"points", q.points}, {"views", q.views}, {"outliers", q.outliers},
+                      {"static_spots", q.static_spots}, {"recovered_views", q.recovered_views},
                       {"coverage", q.coverage}, {"warning", q.warning}});
     }
     CompareWithTruth(a->session, rig, a->opt.wand.NumMarkers() == 1, &r);
@@ -399,6 +406,9 @@ Runner SetupRig(CLI::App* app) {
                               {"wand_spacings", a->opt.wand.spacings},
                               {"rms_px", s.rms_px},
                               {"frames_used", s.frames_used},
+                              {"static_spots", s.static_spots},
+                              {"masked_detections", s.masked_detections},
+                              {"recovered_views", s.recovered_views},
                               {"cameras", cams},
                               {"warnings", s.warnings}};
     if (a->opt.wand.NumMarkers() > 1) {

@@ -36,6 +36,7 @@ Runner SetupWand(CLI::App* app) {
   app->add_option("--missing", a->opt.missing_fraction, "fraction of detections dropped");
   app->add_option("--outliers", a->opt.outlier_fraction, "fraction of detections moved by 3..30 px");
   app->add_option("--spurious", a->opt.spurious_per_frame, "mean extra blobs per camera and frame");
+  app->add_option("--reflections", a->opt.reflections, "static bright spots per camera (reflections, lamps)");
   app->add_option("--seed", a->opt.seed, "random seed");
   return [a] {
     RequireNewSessionFolder(a->out);

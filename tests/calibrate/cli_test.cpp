@@ -67,6 +67,28 @@ TEST(CalibrateCli, SaysWhenTheResultCannotBeTrusted) {
   EXPECT_FALSE(q.contains("wand_length_sd_mm"));
 }
 
+// A wave with static reflections through the CLI: they are masked (and counted in
+// rig.json and the report); with --static-mask 0 the 2-marker wand is ambiguous in every
+// frame and the error says why, writing nothing.
+TEST(CalibrateCli, StaticReflectionsAreMaskedAndCounted) {
+  if (!std::filesystem::exists(MOCAP_CLI)) GTEST_SKIP() << "mocap binary not built";
+  mocap::testing::TempDir tmp("calib-cli-spots");
+  ASSERT_EQ(RunCli("synth wand --out " + (tmp / "w") + " --rig ring:4 --wand 0.5 --frames 400 --reflections 2"), 0);
+  Output o = RunCliOutput("calibrate rig " + (tmp / "w") + " --wand 0.5 --out " + (tmp / "rig.json") +
+                          " --report " + (tmp / "r.json"));
+  ASSERT_EQ(o.status, 0) << o.text;
+  const auto q = nlohmann::json::parse(ReadFile(tmp / "rig.json"))["calibration"];
+  EXPECT_EQ(q["static_spots"], 8);
+  for (const auto& c : q["cameras"]) EXPECT_EQ(c["static_spots"], 2) << c.dump();
+  const Rig rig = ReadRigJson(tmp / "rig.json").rig, truth = ReadRigJson(tmp / "w/truth/rig.json").rig;
+  EXPECT_LT(CompareRigs(rig, truth, false).max_centre_error_m, kCentreTolM);
+  EXPECT_NE(ReadFile(tmp / "r.json").find("static spots masked"), std::string::npos);
+  o = RunCliOutput("calibrate rig " + (tmp / "w") + " --wand 0.5 --static-mask 0 --out " + (tmp / "no.json"));
+  EXPECT_EQ(o.status, 1) << o.text;
+  EXPECT_NE(o.text.find("frames with stray centroids"), std::string::npos) << o.text;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "no.json"));
+}
+
 TEST(CalibrateCli, TwoCamerasAndReorderedSessionsCompareWithTheTruth) {
   if (!std::filesystem::exists(MOCAP_CLI)) GTEST_SKIP() << "mocap binary not built";
   mocap::testing::TempDir tmp("calib-cli-two");

@@ -188,8 +188,10 @@ synth::WandWaveOptions ShortThreeMarkerWave() {
 
 // Stray centroids (reflections, other markers) beside the wand: frames with up to 32
 // centroids are searched (8 had been the limit: 5 strays a frame on average left out 38%
-// of the frames), frames left out for strays are counted and warned of, and a camera
-// that the strays leave with too few frames is told so, not that it never saw the wand.
+// of the frames); a camera's frame left out for strays is taken back when the wand the
+// other cameras see picks its markers out; frames still left out are counted and warned
+// of, and a camera that the strays leave with too few frames is told so, not that it
+// never saw the wand.
 TEST(WandDegenerate, StrayCentroidsAreSearchedThroughAndTold) {
   const Rig truth = synth::MakeStudioRig(synth::ParseRigSpec("ring:3"));
   synth::WandWaveOptions wo = ShortThreeMarkerWave();
@@ -199,12 +201,26 @@ TEST(WandDegenerate, StrayCentroidsAreSearchedThroughAndTold) {
   {
     const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
     Rig rig = IntrinsicsOnly(truth);
-    const WandSummary s = CalibrateRigFromWand(w.detections, opt, &rig);
-    EXPECT_GT(s.frames_used, wo.frames * 2 / 3);
+    opt.recover_stray_frames = false;
+    const WandSummary left = CalibrateRigFromWand(w.detections, opt, &rig);
+    EXPECT_GT(left.frames_used, wo.frames * 2 / 3);
     EXPECT_LT(CompareRigs(rig, truth, false).max_centre_error_m, kCentreTolShortM);
     bool told = false;
-    for (const auto& m : s.warnings) told |= m.find("frames left out for stray centroids") != std::string::npos;
+    for (const auto& m : left.warnings) told |= m.find("left out: mask reflections") != std::string::npos;
     EXPECT_TRUE(told);
+    EXPECT_EQ(left.recovered_views, 0);
+    opt.recover_stray_frames = true;
+    rig = IntrinsicsOnly(truth);
+    const WandSummary back = CalibrateRigFromWand(w.detections, opt, &rig);
+    EXPECT_LT(CompareRigs(rig, truth, false).max_centre_error_m, kCentreTolShortM);
+    int views_left = 0, views_back = 0;
+    for (int c = 0; c < truth.size(); ++c) {
+      views_left += left.cameras[c].views;
+      views_back += back.cameras[c].views;
+    }
+    // Nearly every view taken back is kept by the adjustment (ring of 3, seed 1: all).
+    EXPECT_GT(back.recovered_views, views_left / 10);
+    EXPECT_GE(views_back, views_left + back.recovered_views * 9 / 10);
   }
   wo.spurious_per_frame = 20;
   const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
@@ -215,7 +231,45 @@ TEST(WandDegenerate, StrayCentroidsAreSearchedThroughAndTold) {
   } catch (const Error& e) {
     const std::string m = e.what();
     EXPECT_EQ(m.find("never saw the wand"), std::string::npos) << m;
-    EXPECT_NE(m.find("frames left out for stray centroids"), std::string::npos) << m;
+    EXPECT_NE(m.find("frames with stray centroids"), std::string::npos) << m;
+    EXPECT_NE(m.find("left out: mask reflections"), std::string::npos) << m;
+  }
+}
+
+// Static spots (reflections, lamps, other cameras' strobes: 3 per camera, in every frame)
+// leave a 1- or 2-marker wand ambiguous in every frame of every camera. They are masked
+// before the wand is looked for; the few spot detections the mask misses (those jittered
+// past its 0.3 px radius) are picked out by the other cameras' wand. The calibration
+// then keeps (nearly) every view of the clean wave and its accuracy.
+TEST(WandDegenerate, StaticReflectionsAreMasked) {
+  const Rig truth = synth::MakeStudioRig();
+  for (const std::vector<double> spacings : {std::vector<double>{0.5}, std::vector<double>{0.0}}) {
+    SCOPED_TRACE(spacings[0] == 0 ? "one LED" : "two markers");
+    synth::WandWaveOptions wo = ShortThreeMarkerWave();
+    wo.spacings = spacings;
+    WandOptions opt;
+    opt.wand.spacings = spacings;
+    const synth::WandWave clean_wave = synth::SynthesizeWandWave(truth, wo);
+    Rig clean_rig = IntrinsicsOnly(truth);
+    const WandSummary clean = CalibrateRigFromWand(clean_wave.detections, opt, &clean_rig);
+    wo.reflections = 3;
+    const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
+    Rig rig = IntrinsicsOnly(truth);
+    const WandSummary s = CalibrateRigFromWand(w.detections, opt, &rig);
+    EXPECT_EQ(s.static_spots, 3 * truth.size());
+    const bool one_led = spacings[0] == 0;
+    const RigComparison cmp = CompareRigs(rig, truth, one_led);
+    EXPECT_LT(cmp.max_centre_error_m, one_led ? kCentreTolShortM : kCentreTolTwoMarkerShortM);
+    EXPECT_LT(Rad2Deg(cmp.max_angle_error_rad), kAngleTolShortDeg);
+    for (int c = 0; c < truth.size(); ++c) {
+      EXPECT_EQ(s.cameras[c].static_spots, 3);
+      // A spot merging with a marker hides that marker's image in this wave alone.
+      EXPECT_GE(s.cameras[c].views, clean.cameras[c].views * 98 / 100) << truth.cameras[c].name;
+    }
+    // Without the mask, every frame of a camera shows more centroids than the wand's markers.
+    opt.mask.enabled = false;
+    rig = IntrinsicsOnly(truth);
+    EXPECT_THROW(CalibrateRigFromWand(w.detections, opt, &rig), Error);
   }
 }
 
