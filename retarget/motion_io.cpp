@@ -46,7 +46,7 @@ void WriteMotion(const std::string& path, const Skeleton& skel, const Motion& mo
 }
 
 void ReadMotion(const std::string& path, Skeleton* skel, Motion* motion, const std::string& asf_path,
-                const BvhOptions& bvh) {
+                const BvhOptions& bvh, const AsfConvertOptions& asf_opt) {
   const std::string e = LowerExtension(path);
   if (e == ".bvh") {
     BvhFile f = ReadBvh(path, bvh);
@@ -58,7 +58,9 @@ void ReadMotion(const std::string& path, Skeleton* skel, Motion* motion, const s
     const std::string ap = asf_path.empty() ? fs::path(path).replace_extension(".asf").string() : asf_path;
     const AsfSkeleton asf = ReadAsf(ap);
     const AmcMotion amc = ReadAmc(path, asf);
-    AsfAmcToMotion(asf, amc, AsfConvertOptions{}, skel, motion);
+    AsfConvertOptions o;
+    o.up = asf_opt.up;
+    AsfAmcToMotion(asf, amc, o, skel, motion);
     return;
   }
   throw UsageError(path + ": unsupported motion file type '" + e + "' (.bvh or .amc)");

@@ -20,8 +20,8 @@ MotionWriteOptions ParseMotionWriteOptions(const std::string& units, char up, co
 void WriteMotion(const std::string& path, const Skeleton& skel, const Motion& motion,
                  const MotionWriteOptions& opt = {});
 // .bvh (cm, Y up unless told), or .amc with its skeleton `asf` (default: the .amc's
-// name with .asf).
+// name with .asf) read with `asf_opt` (its up axis).
 void ReadMotion(const std::string& path, Skeleton* skel, Motion* motion, const std::string& asf = "",
-                const BvhOptions& bvh = {});
+                const BvhOptions& bvh = {}, const AsfConvertOptions& asf_opt = {});
 
 }  // namespace mocap

@@ -80,6 +80,7 @@ Runner SetupFilter(CLI::App* app) {
   return [a] {
     RequireFile(a->in, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->out, {a->in, a->files.skeleton});
     RequireNotAnInput(a->files.report, {a->in, a->files.skeleton});
     edit::FilterOptions f = a->f;
     f.rotations = !a->no_rot;
@@ -135,6 +136,7 @@ Runner SetupResample(CLI::App* app) {
   return [a] {
     RequireFile(a->in, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->out, {a->in, a->files.skeleton});
     RequireNotAnInput(a->files.report, {a->in, a->files.skeleton});
     RequireRate(a->fps, "--fps");
     Validate(a->r, "resample");
@@ -197,6 +199,7 @@ Runner SetupMsp(CLI::App* app) {
   return [a] {
     RequireFile(a->in, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->out, {a->in, a->files.skeleton});
     RequireNotAnInput(a->files.report, {a->in, a->files.skeleton});
     edit::MspOptions m = a->m;
     if (!a->gains.empty()) m.gains = ParseList(a->gains, "--gains");
@@ -264,6 +267,7 @@ Runner SetupWarp(CLI::App* app) {
   return [a] {
     RequireFile(a->in, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->out, {a->in, a->files.skeleton});
     RequireNotAnInput(a->files.report, {a->in, a->files.skeleton});
     const auto opt = a->files.Options();
     const edit::MotionFile f = edit::ReadMotionFile(a->in, opt);
@@ -330,6 +334,7 @@ Runner SetupBlend(CLI::App* app) {
       throw UsageError("blend: --window-seconds must be a positive number of seconds");
     for (const auto& p : a->in) RequireFile(p, "input");
     RequireOutput(a->out);
+    RequireNotAnInput(a->out, {a->in[0], a->in[1], a->files.skeleton});
     RequireNotAnInput(a->files.report, {a->in[0], a->in[1], a->files.skeleton});
     const auto opt = a->files.Options();
     const edit::MotionFile A = edit::ReadMotionFile(a->in[0], opt);

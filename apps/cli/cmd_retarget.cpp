@@ -31,8 +31,9 @@ Runner SetupRetarget(CLI::App* app) {
       ->capture_default_str();
   app->add_flag("--no-lock-feet", a->no_lock, "do not hold the source's foot plants");
   app->add_option("--floor", a->o.feet.floor_z, "floor height, metres")->capture_default_str();
-  app->add_option("--units", a->units, "BVH length unit: mm, cm, m, in or units per metre")->capture_default_str();
-  app->add_option("--up", a->up, "BVH up axis: Y or Z")->capture_default_str();
+  app->add_option("--units", a->units, "length unit of the BVH files read and written: mm, cm, m, in or units per metre")
+      ->capture_default_str();
+  app->add_option("--up", a->up, "up axis of the BVH (and ASF) files read and written: Y or Z")->capture_default_str();
   app->add_option("--order", a->order, "re-express every rotation in this Euler order");
   app->add_option("--report", a->report, "write the figures as JSON");
   return [a] {
@@ -51,8 +52,11 @@ Runner SetupRetarget(CLI::App* app) {
     const MotionWriteOptions wo = ParseMotionWriteOptions(a->units, a->up, a->order);
     Skeleton src, dst;
     Motion m, unused;
-    ReadMotion(a->in, &src, &m, a->asf);
-    ReadMotion(a->target, &dst, &unused);
+    // The BVH files read are in the same units and up axis as the one written (as in
+    // `mocap edit`): a Z-up source and target with --up Z.
+    const BvhOptions bvh_in{wo.bvh.file_units_per_metre, wo.bvh.up};
+    ReadMotion(a->in, &src, &m, a->asf, bvh_in, wo.asf);
+    ReadMotion(a->target, &dst, &unused, "", bvh_in, wo.asf);
     JointMap map;
     if (a->map.empty()) {
       map = SameNameJointMap(src, dst);

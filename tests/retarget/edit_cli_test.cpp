@@ -96,6 +96,38 @@ TEST(RetargetCli, ARestPoseFacingAnotherWayKeepsThePose) {
   EXPECT_LT(worst, kTurnedRestJointM);
 }
 
+TEST(RetargetCli, ZUpFilesAreReadZUp) {
+  // The same retarget of Y-up files and of their Z-up copies (--up Z): the same motion.
+  testing::TempDir dir("retarget-zup");
+  const std::string in = WriteWalk(dir, "walk.bvh", 4, 1.5);
+  Skeleton longer = BuiltinSkeleton();
+  for (Joint& j : longer.joints) j.offset *= 1.2;
+  Motion rest;
+  rest.Resize(1, longer.num_channels());
+  WriteBvh(dir / "longer.bvh", longer, rest);
+  const BvhFile walk = ReadBvh(in);
+  BvhWriteOptions z;
+  z.up = 'Z';
+  WriteBvh(dir / "walk_z.bvh", walk.skeleton, walk.motion, z);
+  WriteBvh(dir / "longer_z.bvh", longer, rest, z);
+  std::string log;
+  ASSERT_EQ(RunCli("retarget " + in + " --skeleton " + dir / "longer.bvh --out " + dir / "y.bvh", &log), 0) << log;
+  ASSERT_EQ(RunCli("retarget " + dir / "walk_z.bvh --skeleton " + dir / "longer_z.bvh --up Z --out " + dir / "z.bvh", &log), 0)
+      << log;
+  BvhOptions zr;
+  zr.up = 'Z';
+  const BvhFile y = ReadBvh(dir / "y.bvh"), zb = ReadBvh(dir / "z.bvh", zr);
+  ASSERT_EQ(y.motion.num_frames, zb.motion.num_frames);
+  std::vector<Eigen::Isometry3d> A, B;
+  double worst = 0;
+  for (int f = 0; f < y.motion.num_frames; f += 10) {
+    y.skeleton.ForwardKinematics(y.motion.frame(f), &A);
+    zb.skeleton.ForwardKinematics(zb.motion.frame(f), &B);
+    for (int j = 0; j < y.skeleton.num_joints(); ++j) worst = std::max(worst, (A[j].translation() - B[j].translation()).norm());
+  }
+  EXPECT_LT(worst, kTurnedRestJointM);
+}
+
 TEST(EditCli, AcclaimInAcclaimOut) {
   // An AMC with its ASF beside it (no --skeleton), edited into an AMC: the ASF is
   // written beside the output, and msp without gains gives the motion back.
@@ -124,8 +156,17 @@ TEST(EditCli, CommandsRunAndUsageErrorsExitTwo) {
   EXPECT_EQ(RunCli("edit resample " + a + " --out " + dir / "r.bvh --fps 30", &log), 0) << log;
   EXPECT_EQ(ReadBvh(dir / "r.bvh").motion.num_frames, 90);
   EXPECT_EQ(RunCli("edit warp " + a + " --out " + dir / "w.bvh --key LeftLeg.Yrotation:100:40 --time 50:80", &log), 0) << log;
-  EXPECT_EQ(RunCli("edit blend " + a + " " + b + " --out " + dir / "b.bvh --window 30", &log), 0) << log;
-  EXPECT_EQ(ReadBvh(dir / "b.bvh").motion.num_frames, 360 + 360 - 30);
+  EXPECT_EQ(RunCli("edit blend " + a + " " + b + " --out " + dir / "ab.bvh --window 30", &log), 0) << log;
+  EXPECT_EQ(ReadBvh(dir / "ab.bvh").motion.num_frames, 360 + 360 - 30);
+  // No edit writes over what it reads.
+  for (const std::string& op : {"filter " + a, "resample " + a + " --fps 30", "msp " + a, "warp " + a,
+                                "blend " + a + " " + b})
+    for (const std::string& out : {a, b}) {
+      if (op.find(out) == std::string::npos) continue;
+      EXPECT_EQ(RunCli("edit " + op + " --out " + out, &log), 2) << op << ": " << log;
+      EXPECT_NE(log.find("the output would replace the input"), std::string::npos) << log;
+    }
+  EXPECT_EQ(ReadBvh(b).motion.num_frames, 360);
   EXPECT_EQ(RunCli("edit msp " + a + " --out " + dir / "m.bvh --gains 1,x", &log), 2) << log;
   EXPECT_EQ(RunCli("edit filter " + a + " --out " + dir / "f.bvh --kind median", &log), 2) << log;
   EXPECT_EQ(RunCli("edit warp " + a + " --out " + dir / "w.bvh --key Nose.Xrotation:1:2", &log), 2) << log;
