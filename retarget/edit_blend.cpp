@@ -209,9 +209,17 @@ Motion BlendMotions(const Skeleton& skel, const Motion& a, const Motion& b, cons
   std::copy(a.values.begin(), a.values.begin() + size_t(a0) * a.num_channels, out.values.begin());
   const MotionSampler sa(skel, a, false), sb(skel, bm, false);
   std::vector<double> fa(a.num_channels), fb(a.num_channels);
+  // The root's heading is blended as an angle followed through the window in each clip
+  // (unwrapped frame to frame), its tilt by slerp: two clips turning at different rates
+  // can drift apart by more than half a turn over the window, where a slerp of the whole
+  // rotation would jump to the other way round in one frame.
+  double yaw_a = 0, yaw_b = 0;
   for (int d = 0; d < W; ++d) {
     sa.Sample(a0 + match[d].first, nullptr, fa.data());
     sb.Sample(match[d].second, nullptr, fb.data());
+    const Eigen::Quaterniond ra = JointQuat(root.rot, fa.data()), rb = JointQuat(root.rot, fb.data());
+    yaw_a = d == 0 ? YawOf(ra) : UnwrapNear(YawOf(ra), yaw_a);
+    yaw_b = UnwrapNear(YawOf(rb), d == 0 ? yaw_a : yaw_b);
     const double w = Ease(opt.ease, (d + 1.0) / (W + 1.0));
     double* v = out.frame(a0 + d);
     std::copy(fa.begin(), fa.end(), v);
@@ -221,8 +229,15 @@ Motion BlendMotions(const Skeleton& skel, const Motion& a, const Motion& b, cons
       v[k] = (1 - w) * fa[k] + w * vb;
     }
     const double* near = a0 + d > 0 ? out.frame(a0 + d - 1) : fa.data();
-    for (const RotationJoint& r : L.rotations)
+    for (const RotationJoint& r : L.rotations) {
+      if (r.joint == root.rot.joint) {
+        const double yaw = (1 - w) * yaw_a + w * yaw_b;
+        const Eigen::Quaterniond tilt = Slerp(YawRotation(-yaw_a) * ra, YawRotation(-yaw_b) * rb, w);
+        SetJointQuat(r, (YawRotation(yaw) * tilt).normalized(), near, v);
+        continue;
+      }
       SetJointQuat(r, Slerp(JointQuat(r, fa.data()), JointQuat(r, fb.data()), w), near, v);
+    }
   }
   std::copy(bm.values.begin() + size_t(W) * bm.num_channels, bm.values.end(),
             out.values.begin() + size_t(a.num_frames) * a.num_channels);

@@ -1,7 +1,9 @@
 // Blending and transitions between clips: the second clip is moved on the floor (yaw
 // about Z and a translation in the XY plane) so that its root meets the first clip's at
 // the start of the blend window, then every joint rotation is slerped with a C1 ease
-// curve over the window (positions and 1-/2-axis angles are interpolated as scalars).
+// curve over the window (positions and 1-/2-axis angles are interpolated as scalars;
+// the root's heading as an angle followed through the window, so that clips turning at
+// different rates blend without a jump, and its tilt by slerp).
 // Optionally the window is time-aligned first (dynamic time warping of the two
 // windows' joint positions). The similarity score of a window is the sum, over its
 // frames and over every degree of freedom, of the two clips' differences.

@@ -161,7 +161,7 @@ Motion OntoGraphSkeleton(const Skeleton& target, const Skeleton& source, const M
   if (m.pairs.empty()) {
     m = SameNameJointMap(source, target);
     if (m.pairs.empty())
-      throw Error(what + ": its skeleton differs from the graph's and shares no joint names with it (give a joint map)");
+      throw Error(what + ": its skeleton differs from the one it is put on (the graph's, or the first clip's) and shares no joint names with it (give a joint map, or retarget it first: mocap retarget --map)");
   }
   try {
     Skeleton rested;
@@ -183,7 +183,7 @@ Motion OntoGraphSkeleton(const Skeleton& target, const Skeleton& source, const M
     if (summary) *summary = s;
     return out;
   } catch (const Error& e) {
-    throw Error(what + ": onto the graph's skeleton: " + e.what());
+    throw Error(what + ": put on the other skeleton: " + e.what());
   }
 }
 

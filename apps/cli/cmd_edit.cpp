@@ -18,6 +18,7 @@
 #include "retarget/edit_msp.h"
 #include "retarget/edit_resample.h"
 #include "retarget/edit_warp.h"
+#include "retarget/graph_clips.h"
 
 namespace mocap::cli {
 namespace {
@@ -319,7 +320,7 @@ Runner SetupBlend(CLI::App* app) {
     FileArgs files;
   };
   auto a = std::make_shared<Args>();
-  app->add_option("IN", a->in, "two motions (.bvh, .amc) with the same skeleton: A then B")->required()->expected(2);
+  app->add_option("IN", a->in, "two motions (.bvh, .amc), A then B (B on another skeleton is retargeted onto A's)")->required()->expected(2);
   app->add_option("--out", a->out, "output .bvh")->required();
   app->add_option("--window", a->b.window, "blend window, frames")->capture_default_str();
   CLI::Option* window_seconds =
@@ -338,9 +339,7 @@ Runner SetupBlend(CLI::App* app) {
     RequireNotAnInput(a->files.report, {a->in[0], a->in[1], a->files.skeleton});
     const auto opt = a->files.Options();
     const edit::MotionFile A = edit::ReadMotionFile(a->in[0], opt);
-    const edit::MotionFile B = edit::ReadMotionFile(a->in[1], opt);
-    if (A.skeleton.num_channels() != B.skeleton.num_channels() || A.skeleton.num_joints() != B.skeleton.num_joints())
-      throw Error(a->in[1] + ": its skeleton differs from " + a->in[0] + "'s");
+    edit::MotionFile B = edit::ReadMotionFile(a->in[1], opt);
     if (!SameFrameTime(B.motion.frame_time, A.motion.frame_time))
       throw Error(a->in[1] + ": its frame rate (" + FormatNumber(1 / B.motion.frame_time) + " Hz) differs from " +
                   a->in[0] + "'s (" + FormatNumber(1 / A.motion.frame_time) +
@@ -349,6 +348,14 @@ Runner SetupBlend(CLI::App* app) {
     b.align_root = !a->no_align;
     if (by_seconds) b.window = std::max(1, static_cast<int>(std::lround(a->window_seconds / A.motion.frame_time)));
     Validate(b, "blend");
+    // B on another skeleton (other bone lengths, joints, rest pose) is retargeted onto
+    // A's first, joints paired by name, as `graph build` does with its clips.
+    graph::OntoSkeletonSummary os;
+    B.motion = graph::OntoGraphSkeleton(A.skeleton, B.skeleton, B.motion, {}, a->in[1], &os);
+    if (os.retargeted)
+      std::cout << "retargeted " << a->in[1] << " onto " << a->in[0] << "'s skeleton (" << os.mapped_joints
+                << " joints mapped by name, root path x " << FormatNumber(os.root_scale)
+                << "; for other names: mocap retarget --map)\n";
     edit::BlendSummary s;
     const Motion out = edit::BlendMotions(A.skeleton, A.motion, B.motion, b, &s);
     edit::WriteMotionFile(a->out, A.skeleton, out, opt, A.asf.get());

@@ -23,6 +23,8 @@ namespace {
 constexpr double kTurnedRestJointM = 1e-4;
 // msp without gains through an AMC written with 10 significant digits: radians and metres.
 constexpr double kAmcRoundTrip = 1e-6;
+// B blended after retargeting from a scaled copy of its skeleton, against B blended as it is.
+constexpr double kRetargetedBlendM = 0.01;
 
 int RunCli(const std::string& args, std::string* out = nullptr) {
   const std::string cmd = std::string(MOCAP_CLI) + " " + args + " 2>&1";
@@ -126,6 +128,33 @@ TEST(RetargetCli, ZUpFilesAreReadZUp) {
     for (int j = 0; j < y.skeleton.num_joints(); ++j) worst = std::max(worst, (A[j].translation() - B[j].translation()).norm());
   }
   EXPECT_LT(worst, kTurnedRestJointM);
+}
+
+TEST(EditCli, BlendPutsBOnASkeleton) {
+  // B on a skeleton 1.25 times as large (bones and root path): blended as B retargeted
+  // onto A's skeleton, which is B on A's own bones, so the joined clip matches the blend
+  // of the two walks on one skeleton (feet held where they plant).
+  testing::TempDir dir("edit-blend-tall");
+  const std::string a = WriteWalk(dir, "a.bvh", 1, 1.5), b = WriteWalk(dir, "b.bvh", 2, 3.0);
+  BvhFile tall = ReadBvh(b);
+  for (Joint& j : tall.skeleton.joints) j.offset *= 1.25;
+  for (int f = 0; f < tall.motion.num_frames; ++f)
+    for (int c = 0; c < 3; ++c) tall.motion.frame(f)[c] *= 1.25;  // the root's position channels
+  WriteBvh(dir / "tall.bvh", tall.skeleton, tall.motion);
+  std::string log;
+  ASSERT_EQ(RunCli("edit blend " + a + " " + b + " --out " + dir / "same.bvh", &log), 0) << log;
+  ASSERT_EQ(RunCli("edit blend " + a + " " + dir / "tall.bvh --out " + dir / "tall_out.bvh", &log), 0) << log;
+  EXPECT_NE(log.find("retargeted"), std::string::npos) << log;
+  const BvhFile x = ReadBvh(dir / "same.bvh"), y = ReadBvh(dir / "tall_out.bvh");
+  ASSERT_EQ(x.motion.num_frames, y.motion.num_frames);
+  std::vector<Eigen::Isometry3d> A, B;
+  double worst = 0;
+  for (int f = 0; f < x.motion.num_frames; f += 5) {
+    x.skeleton.ForwardKinematics(x.motion.frame(f), &A);
+    y.skeleton.ForwardKinematics(y.motion.frame(f), &B);
+    for (int j = 0; j < x.skeleton.num_joints(); ++j) worst = std::max(worst, (A[j].translation() - B[j].translation()).norm());
+  }
+  EXPECT_LT(worst, kRetargetedBlendM);
 }
 
 TEST(EditCli, AcclaimInAcclaimOut) {

@@ -384,6 +384,32 @@ TEST(EditBlend, AlignsRootsAndIsC1AcrossTheWindow) {
   EXPECT_GT(sum.similarity.sum, 0);
 }
 
+// Two clips spinning about the vertical at different rates (3 and 9 degrees a frame):
+// over a 60-frame window their headings drift a whole turn apart. The root's heading is
+// blended as an angle, so the output turns smoothly through the window; a slerp of the
+// whole root rotation would jump to the other way round (161 degrees in one frame).
+TEST(EditBlend, ClipsSpinningApartBlendWithoutAJump) {
+  const Skeleton s = BuiltinSkeleton();
+  const RootChannels root = FindRoot(s);
+  auto spun = [&](Motion m, double deg_per_frame) {
+    for (int f = 0; f < m.num_frames; ++f) TransformRoot(root, FloorTransform{Deg2Rad(deg_per_frame * f), {0, 0}}, &m, f, f + 1);
+    UnrollEuler(s, &m);
+    return m;
+  };
+  const Motion a = spun(Walk(2.0, 1, 1.2), 3), b = spun(Walk(2.0, 5, 3.0), 9);
+  BlendOptions o;
+  o.window = 60;
+  const Motion out = BlendMotions(s, a, b, o);
+  // Largest heading rate in the window: b's 9 degrees a frame, plus the ease's steepest
+  // slope (1.5 / 61 per frame) times the heading gap (6 degrees a frame x 60 frames),
+  // plus the walks' own turning.
+  constexpr double kMaxStepDeg = 9 + 1.5 / 61 * 360 + 4;
+  double worst = 0;
+  for (int f = 1; f < out.num_frames; ++f)
+    worst = std::max(worst, Rad2Deg(RotationAngle(s.LocalRotation(0, out.frame(f - 1)), s.LocalRotation(0, out.frame(f)))));
+  EXPECT_LT(worst, kMaxStepDeg);
+}
+
 TEST(EditBlend, SimilarityIsZeroForAClipWithItselfAndTimeAlignmentRuns) {
   const Skeleton s = BuiltinSkeleton();
   const Motion a = Walk(2.0);
