@@ -294,6 +294,7 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
   const size_t nblocks = r.U8(pstart + 2);
   const size_t plimit = nblocks > 0 ? std::min(bytes.size(), pstart + nblocks * 512) : bytes.size();
   size_t p = pstart + 4;
+  size_t chain_end = p;  // the end of the last record read
   while (p + 2 <= plimit) {
     const int nchars = std::abs(int(r.I8(p)));
     const int id = r.I8(p + 1);
@@ -303,6 +304,7 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
     std::string name = Upper(std::string(bytes.substr(name_at, nchars)));
     const size_t q = name_at + nchars;
     const long off = r.I16(q);
+    chain_end = std::max(chain_end, q + 2);
     if (id < 0) {
       P.groups[-id] = name;
       if (q + 2 < plimit) P.group_desc[-id] = Description(bytes, q + 2, plimit);
@@ -324,6 +326,7 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
       prm.data = q + 4 + nd;
       r.Need(prm.data, prm.count() * size_t(std::abs(prm.type)), "a parameter's values");
       prm.description = Description(bytes, prm.data + prm.count() * size_t(std::abs(prm.type)), plimit);
+      chain_end = std::max(chain_end, prm.data + prm.count() * size_t(std::abs(prm.type)));
       P.list.push_back(std::move(prm));
     }
     if (off == 0) break;  // 0 marks the last record
@@ -387,9 +390,30 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
   if (spf < 0 || spf > 100000 || analog_words > 10000000) r.Fail(4, "absurd analog sample counts");
 
   // Data block and frame count.
+  // The data follow the parameter records: a start among them (or before them) would
+  // read parameter bytes as samples. POINT:DATA_START stands in for a header word that is 0
+  // or points there; a disagreement of two usable ones is noted, the header's taken.
+  const long first_free_block = long((chain_end + 511) / 512) + 1;
+  const long p_data_start = P.Has("POINT", "DATA_START") ? P.Count("POINT", "DATA_START", 0) : 0;
+  const auto usable = [&](long b) { return b >= first_free_block; };
   long data_block = h_data_start;
-  if (data_block == 0) data_block = P.Count("POINT", "DATA_START", 0);
-  if (data_block == 0) r.Fail(16, "no data start block");
+  if (!usable(data_block)) {
+    if (usable(p_data_start)) {
+      if (data_block != 0)
+        out.warnings.push_back("header data start block " + std::to_string(data_block) +
+                               " lies among the parameters; POINT:DATA_START " +
+                               std::to_string(p_data_start) + " is used");
+      data_block = p_data_start;
+    } else if (data_block == 0) {
+      r.Fail(16, "no data start block");
+    } else {
+      r.Fail(16, "data start block " + std::to_string(data_block) + " lies among the parameters (blocks " +
+                     std::to_string(pstart / 512 + 1) + " to " + std::to_string(first_free_block - 1) + ")");
+    }
+  } else if (p_data_start != 0 && p_data_start != data_block) {
+    out.warnings.push_back("header data start block " + std::to_string(data_block) + " and POINT:DATA_START " +
+                           std::to_string(p_data_start) + " disagree; the header's is used");
+  }
   const size_t data_at = size_t(data_block - 1) * 512;
   if (data_at > bytes.size()) r.Fail(16, "data start block " + std::to_string(data_block) + " lies past the end of the file");
   const size_t word = out.float_data ? 4 : 2;
@@ -424,30 +448,52 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
   }
   out.header_frames = claimed;
   out.first_frame = static_cast<int>(h_first);
-  // The header's 16-bit first frame saturates at 65535: TRIAL:ACTUAL_START_FIELD holds
-  // the whole number (two 16-bit words, low first).
-  if (h_first == 65535 && P.Has("TRIAL", "ACTUAL_START_FIELD")) {
+  // The header's 16-bit first frame saturates at 65535 (or keeps the low 16 bits, by
+  // some writers): TRIAL:ACTUAL_START_FIELD holds the whole number (two 16-bit words,
+  // low first). Where the two disagree otherwise, the parameter wins, with a note.
+  if (P.Has("TRIAL", "ACTUAL_START_FIELD")) {
     const auto s = P.Numbers("TRIAL", "ACTUAL_START_FIELD");
     if (s.size() >= 2) {
       const long first = long(uint16_t(int16_t(s[0]))) | (long(uint16_t(int16_t(s[1]))) << 16);
-      if (first >= 65535 && first < 2000000000) out.first_frame = static_cast<int>(first);
+      if (first != h_first && first >= 1 && first < 2000000000) {  // 0: not set
+        const bool saturated = h_first == 65535 && first >= 65535;
+        const bool wrapped = first > 65535 && (first & 0xffff) == h_first;
+        if (!saturated && !wrapped)
+          out.warnings.push_back("header first frame " + std::to_string(h_first) + " and TRIAL:ACTUAL_START_FIELD " +
+                                 std::to_string(first) + " disagree; TRIAL's is used");
+        out.first_frame = static_cast<int>(first);
+      }
     }
   }
   long frames = claimed;
   if (frame_bytes > 0) {
-    const size_t stored = (bytes.size() - data_at) / frame_bytes;
+    const size_t stored_whole = (bytes.size() - data_at) / frame_bytes;
+    // Frames of zero bytes within the last 512-byte block are its padding (writers
+    // fill the block out), not samples at the origin.
+    size_t stored = stored_whole;
+    while (stored > 0) {
+      const size_t at = data_at + (stored - 1) * frame_bytes;
+      if (bytes.size() - at > 511) break;
+      if (bytes.substr(at, frame_bytes).find_first_not_of('\0') != std::string_view::npos) break;
+      --stored;
+    }
+    // POINT:FRAMES disagreeing with a header count that the file holds: the header's.
+    const long h_claimed = h_last >= h_first ? h_last - h_first + 1 : 0;
+    if (claimed != h_claimed && size_t(claimed) > stored && h_claimed > 0 && size_t(h_claimed) <= stored_whole &&
+        claimed < 65535) {
+      out.warnings.push_back("POINT:FRAMES says " + std::to_string(claimed) + " frames, the header " +
+                             std::to_string(h_claimed) + ", which the file holds; the header's count is used");
+      claimed = h_claimed;
+      out.header_frames = claimed;
+      frames = claimed;
+    }
     if (claimed >= 65535 && stored > size_t(claimed)) {
-      // The 16-bit frame count saturated: take what the file holds, less the zero
-      // padding of the last 512-byte block.
+      // The 16-bit frame count saturated: take what the file holds, less the padding.
       frames = static_cast<long>(stored);
-      while (frames > claimed) {
-        const std::string_view last = bytes.substr(data_at + size_t(frames - 1) * frame_bytes, frame_bytes);
-        if (last.find_first_not_of('\0') != std::string_view::npos) break;
-        --frames;
-      }
-    } else if (size_t(claimed) > stored) {
+    } else if (size_t(claimed) > stored_whole || (size_t(claimed) > stored && stored < stored_whole)) {
       out.warnings.push_back("header claims " + std::to_string(claimed) + " frames, file holds " +
-                             std::to_string(stored));
+                             std::to_string(stored) +
+                             (stored < stored_whole ? " (and the zero padding of its last block)" : ""));
       frames = static_cast<long>(stored);
     }
   } else {
@@ -482,6 +528,21 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
     auto f = P.Strings("ANALOG", "FORMAT");
     return !f.empty() && Upper(f[0]) == "UNSIGNED";
   }();
+  // Non-finite scales would write NaN analog values: an error at the parameter.
+  const auto require_finite = [&](const char* name, const std::vector<double>& v) {
+    for (size_t i = 0; i < v.size() && i < size_t(std::max(0L, nanalog)); ++i)
+      if (!std::isfinite(v[i])) {
+        const Param* q = P.Find("ANALOG", name);
+        r.Fail(q ? q->data : 0, std::string("ANALOG:") + name + " of channel " + std::to_string(i + 1) +
+                                    " is not a finite number");
+      }
+  };
+  require_finite("SCALE", ascale);
+  require_finite("OFFSET", aoff);
+  if (nanalog > 0 && !std::isfinite(gen)) {
+    const Param* q = P.Find("ANALOG", "GEN_SCALE");
+    r.Fail(q ? q->data : 0, "ANALOG:GEN_SCALE is not a finite number");
+  }
   ascale.resize(nanalog, 1.0);
   aoff.resize(nanalog, 0.0);
   if (unsigned_analog)

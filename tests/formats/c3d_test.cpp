@@ -269,6 +269,100 @@ void ExpectByteError(const std::string& bytes, const std::string& what) {
   }
 }
 
+// Offset of the values of parameter NAME of group GROUP_ID (as this suite writes it).
+size_t ParamData(const std::string& b, int group_id, const std::string& name) {
+  const std::string key = std::string(1, char(name.size())) + char(group_id) + name;
+  const size_t at = b.find(key, 512);
+  if (at == std::string::npos) return 0;
+  const size_t q = at + key.size();           // next-record offset (2), type, ndims
+  return q + 4 + static_cast<unsigned char>(b[q + 3]);
+}
+
+void Put16(std::string* b, size_t at, int v) {
+  (*b)[at] = char(v & 0xff);
+  (*b)[at + 1] = char((v >> 8) & 0xff);
+}
+
+TEST(C3d, PaddingOfTheLastBlockIsNoFrame) {
+  // 6 frames of 3 markers, float: 96 bytes a frame, so the last block holds 5 frames'
+  // worth of zero padding. Header and POINT:FRAMES both claiming 100 frames (a take cut
+  // short): the 6 stored frames, never padding read as markers at the origin.
+  const MarkerTrajectories m = Synthetic(6, 3);
+  std::string b = C3dToBytes(m);
+  ASSERT_EQ(b.size() % 512, 0u);
+  Put16(&b, 8, 100);
+  const size_t frames_at = ParamData(b, 1, "FRAMES");
+  ASSERT_GT(frames_at, 0u);
+  Put16(&b, frames_at, 100);
+  C3dFile f = ParseC3d(b, "cut.c3d");
+  EXPECT_EQ(f.markers.num_frames, 6);
+  ASSERT_FALSE(f.warnings.empty());
+  EXPECT_NE(f.warnings[0].find("zero padding"), std::string::npos) << f.warnings[0];
+  // POINT:FRAMES alone claiming 100 while the header's 6 are stored: the header's.
+  b = C3dToBytes(m);
+  Put16(&b, frames_at, 100);
+  f = ParseC3d(b, "frames.c3d");
+  EXPECT_EQ(f.markers.num_frames, 6);
+  bool same_gaps;
+  EXPECT_LE(MaxPointDiff(m, f.markers, &same_gaps), kFloatStorage);
+  EXPECT_TRUE(same_gaps);
+}
+
+TEST(C3d, DataStartAmongTheParametersIsRefused) {
+  const MarkerTrajectories m = Synthetic(6, 3);
+  const std::string good = C3dToBytes(m);
+  const int param_block = static_cast<unsigned char>(good[0]);
+  // The header's data start at the parameter block: POINT:DATA_START stands in, said.
+  std::string b = good;
+  Put16(&b, 16, param_block);
+  const C3dFile f = ParseC3d(b, "hdr.c3d");
+  EXPECT_EQ(f.markers.num_frames, 6);
+  ASSERT_FALSE(f.warnings.empty());
+  EXPECT_NE(f.warnings[0].find("among the parameters"), std::string::npos) << f.warnings[0];
+  // ... and with POINT:DATA_START there too: an error at the header's word.
+  const size_t ds = ParamData(b, 1, "DATA_START");
+  ASSERT_GT(ds, 0u);
+  Put16(&b, ds, param_block);
+  ExpectByteError(b, "data start among the parameters");
+}
+
+TEST(C3d, FirstFrameFromTrialBeyondSixteenBits) {
+  // First frame 70000: the header's word holds its low 16 bits (4464), TRIAL the whole.
+  const MarkerTrajectories m = Synthetic(4, 2);
+  C3dWriteOptions o;
+  o.first_frame = 70000;
+  std::string b = C3dToBytes(m, o);
+  EXPECT_EQ(ParseC3d(b, "big.c3d").first_frame, 70000);
+  Put16(&b, 6, 70000 & 0xffff);
+  C3dFile f = ParseC3d(b, "wrapped.c3d");
+  EXPECT_EQ(f.first_frame, 70000);
+  EXPECT_TRUE(f.warnings.empty());
+  // A header of 1 against TRIAL's 70000: TRIAL's, noted.
+  Put16(&b, 6, 1);
+  f = ParseC3d(b, "disagree.c3d");
+  EXPECT_EQ(f.first_frame, 70000);
+  ASSERT_FALSE(f.warnings.empty());
+  EXPECT_NE(f.warnings[0].find("ACTUAL_START_FIELD"), std::string::npos);
+}
+
+TEST(C3d, NonFiniteAnalogScaleIsAnError) {
+  const MarkerTrajectories m = Synthetic(4, 2);
+  C3dAnalog a;
+  a.samples_per_frame = 2;
+  a.rate = 2 * m.fps;
+  a.labels = {"F1"};
+  a.values.assign(8, 0.5);
+  C3dWriteOptions o;
+  o.analog = &a;
+  std::string b = C3dToBytes(m, o);
+  ASSERT_EQ(ParseC3d(b, "analog.c3d").analog.num_channels(), 1);
+  const size_t at = ParamData(b, 2, "SCALE");
+  ASSERT_GT(at, 0u);
+  const float nan = std::nanf("");
+  std::memcpy(&b[at], &nan, 4);
+  ExpectByteError(b, "NaN analog scale");
+}
+
 TEST(C3d, AbsurdParameterDimensionsAreRefused) {
   // A character parameter claiming 255 dimensions of 255 each must not be expanded.
   std::string b = C3dToBytes(Synthetic(2, 1));
