@@ -5,6 +5,7 @@
 // -1 for a missing sample, 0 for a filled (interpolated) one, >0 measured.
 #pragma once
 #include <map>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -45,6 +46,9 @@ struct C3dFile {
   std::string point_units = "mm";         // POINT:UNITS as written in the file
   double point_scale = -0.1;              // POINT:SCALE (negative: float data)
   int first_frame = 1;                    // the header's first frame number
+  // Time of the first frame where the file says it (a TRC's Time column read into this
+  // struct by ReadMarkerFile); C3D files leave it unset.
+  std::optional<double> first_time;
   C3dAnalog analog;
   // Facts for `mocap info` and for diagnosing odd files.
   std::string processor;                  // "Intel", "DEC" or "MIPS"

@@ -133,6 +133,7 @@ C3dFile ReadMarkerFile(const std::string& in) {
     c3d.markers = ParseTrc(ReadFile(in), in, &info);
     for (const std::string& w : info.warnings) Warn(in + ": " + w);
     c3d.first_frame = info.first_frame;
+    c3d.first_time = info.first_time;
   } else if (ki == FileKind::kCsv) {
     c3d.markers = ReadMarkersCsv(in);
   } else {
@@ -174,6 +175,8 @@ void WriteMarkerFile(const std::string& out, const C3dFile& c3d, std::string uni
     wo.analog = c3d.analog.num_channels() > 0 ? &c3d.analog : nullptr;
     wo.residual_scale = std::abs(c3d.point_scale);  // 0 (not from a C3D): one that fits
     wo.first_frame = std::max(1, c3d.first_frame);
+    if (c3d.first_frame < 1)
+      Warn(out + ": C3D numbers frames from 1, so the first frame " + std::to_string(c3d.first_frame) + " is written as 1");
     WriteC3d(out, m, wo);
   } else if (ko == FileKind::kTrc) {
     if (units != "mm" && units != "m" && units != "cm" && units != "in")
@@ -182,6 +185,7 @@ void WriteMarkerFile(const std::string& out, const C3dFile& c3d, std::string uni
     wo.units = units;
     if (precision > 0) wo.precision = precision;
     wo.first_frame = c3d.first_frame;
+    wo.first_time = c3d.first_time;
     WriteTrc(out, m, wo);
   } else if (ko == FileKind::kCsv) {
     if (units != "mm" && units != "m") throw UsageError("CSV units are mm or m");

@@ -114,6 +114,8 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
   m.fps = rate;
   m.Resize(static_cast<int>(nframes), names);
   long first_frame = 1;
+  std::optional<double> first_time;
+  bool time_warned = false;
   for (long r = 0; r < nframes; ++r) {
     SplitFields(rows[r].text, '\t', &f);
     const long rl = rows[r].line;
@@ -126,6 +128,20 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
     else if (fr != first_frame + r)
       throw Error(AtLine(path, rl) + "Frame# " + std::to_string(fr) + " where " + std::to_string(first_frame + r) +
                   " follows (rows must be consecutive frames)");
+    // Time: the first row's is kept (a take need not start at 0); rows off the DataRate
+    // grid by more than a quarter frame are said once (the rows are taken at DataRate).
+    double t;
+    if (ParseDouble(Trim(f[1]), &t) && std::isfinite(t)) {
+      if (r == 0) {
+        first_time = t;
+      } else if (first_time && !time_warned && std::abs(t - (*first_time + double(r) / rate)) > 0.25 / rate) {
+        time_warned = true;
+        if (info)
+          info->warnings.push_back("line " + std::to_string(rl) + ": Time " + std::string(Trim(f[1])) +
+                                   " is off the DataRate's grid (" + std::to_string(*first_time + double(r) / rate) +
+                                   " expected); the rows are taken at DataRate");
+      }
+    }
     for (long k = 0; k < count; ++k) {
       const size_t c0 = 2 + 3 * size_t(k);
       if (c0 >= f.size()) break;
@@ -148,6 +164,7 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
   if (info) {
     info->units = units;
     info->first_frame = int(first_frame);
+    info->first_time = first_time;
   }
   return m;
 }
@@ -188,8 +205,10 @@ std::string TrcToString(const MarkerTrajectories& m, const std::string& file_nam
     o += buf;
   }
   o += "\n\n";
+  const double t0 = opt.first_time ? *opt.first_time : (first >= 1 ? (first - 1) / m.fps : 0.0);
+  if (!std::isfinite(t0)) throw Error("TRC writer: the first time must be a number");
   for (int f = 0; f < m.num_frames; ++f) {
-    std::snprintf(buf, sizeof(buf), "%d\t%.6f", first + f, (first - 1 + f) / m.fps);
+    std::snprintf(buf, sizeof(buf), "%d\t%.6f", first + f, t0 + f / m.fps);
     o += buf;
     for (int k = 0; k < m.num_markers(); ++k) {
       if (!m.valid(f, k)) {

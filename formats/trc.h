@@ -1,6 +1,7 @@
 // TRC marker files as OpenSim reads them: tab separated, eight header keys,
 // X1 Y1 Z1 ... column labels, empty cells for gaps. Millimetres by default.
 #pragma once
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -12,7 +13,10 @@ namespace mocap {
 struct TrcWriteOptions {
   std::string units = "mm";  // "mm", "cm", "m" or "in"
   int precision = -1;        // digits after the decimal point (-1: 10 nm, 5 digits of mm, 8 of m)
-  int first_frame = 1;       // Frame# and OrigDataStartFrame of the first row (Time (n-1)/rate)
+  int first_frame = 1;       // Frame# and OrigDataStartFrame of the first row
+  // Time of the first row (row r at first_time + r / rate); unset: (first_frame - 1) /
+  // rate, and 0 for a first frame of 0.
+  std::optional<double> first_time;
 };
 
 // What a read noticed besides the data (for `mocap info`).
@@ -20,6 +24,7 @@ struct TrcReadInfo {
   std::string units;                  // the Units key as written
   std::vector<std::string> warnings;  // disagreements the reader worked around
   int first_frame = 1;                // the first row's Frame#
+  std::optional<double> first_time;   // the first row's Time, when it is a number
 };
 
 MarkerTrajectories ReadTrc(const std::string& path);

@@ -225,6 +225,36 @@ TEST(DamagedTrc, AByteOrderMarkAndTheFirstFrameNumberAreRead) {
   EXPECT_NEAR(r.at(2, 0).x(), 0.002, 1e-12);
 }
 
+TEST(DamagedTrc, TheTimeColumnIsKept) {
+  MarkerTrajectories m;
+  m.fps = 100;
+  m.Resize(4, {"A"});
+  for (int f = 0; f < 4; ++f) m.at(f, 0) = Eigen::Vector3d(0.001 * f, 0, 0);
+  // A take starting 2.5 s in: its first Time is read and written back.
+  TrcWriteOptions o;
+  o.first_time = 2.5;
+  std::string text = TrcToString(m, "x.trc", o);
+  TrcReadInfo info;
+  ParseTrc(text, "x.trc", &info);
+  ASSERT_TRUE(info.first_time.has_value());
+  EXPECT_DOUBLE_EQ(*info.first_time, 2.5);
+  EXPECT_TRUE(info.warnings.empty());
+  o.first_time = info.first_time;
+  EXPECT_EQ(TrcToString(m, "x.trc", o), text);
+  // Frames numbered from 0 (Pose2Sim) at time 0: never a negative time.
+  TrcWriteOptions z;
+  z.first_frame = 0;
+  text = TrcToString(m, "z.trc", z);
+  EXPECT_NE(text.find("\n0\t0.000000\t"), std::string::npos) << text;
+  // A Time off the DataRate's grid is said, naming its line.
+  const std::string on_grid = "\n2\t0.020000";
+  text.replace(text.find(on_grid), on_grid.size(), "\n2\t0.030000");
+  info = TrcReadInfo();
+  ParseTrc(text, "z.trc", &info);
+  ASSERT_EQ(info.warnings.size(), 1u);
+  EXPECT_NE(info.warnings[0].find("line 9: Time 0.030000"), std::string::npos) << info.warnings[0];
+}
+
 TEST(DamagedTrc, ASkippedOrRepeatedFrameNumberIsAnErrorAtItsRow) {
   MarkerTrajectories m;
   m.fps = 100;
