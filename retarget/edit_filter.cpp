@@ -2,6 +2,7 @@
 #include "retarget/edit_filter.h"
 
 #include <cmath>
+#include <cstdio>
 #include <complex>
 
 #include "core/error.h"
@@ -22,7 +23,12 @@ bool FilterOptions::IsValid(std::string* e) const {
 
 std::vector<Biquad> ButterworthLowPass(int order, double fc, double fps) {
   if (!(order >= 1 && order <= 8)) throw Error("Butterworth: order must be 1..8");
-  if (!(fc > 0 && fc < 0.5 * fps)) throw Error("Butterworth: the cutoff must be below half the frame rate");
+  if (!(fc > 0 && fc < 0.5 * fps)) {
+    char buf[160];
+    std::snprintf(buf, sizeof(buf), "Butterworth: the cutoff (%g Hz) must be above 0 and below half the frame rate (%g Hz)",
+                  fc, 0.5 * fps);
+    throw Error(buf);
+  }
   // Pre-warped analogue cutoff, poles on its circle, mapped by z = (2fs + s) / (2fs - s).
   const double fs2 = 2.0 * fps;
   const double wc = fs2 * std::tan(kPi * fc / fps);

@@ -61,13 +61,13 @@ Motion MultiresolutionFilter(const Skeleton& skel, const Motion& motion, const M
   if (!opt.IsValid(&err)) throw Error("msp: " + err);
   const int n = motion.num_frames;
   const int fb = opt.levels > 0 ? opt.levels : MspLevels(n);
-  if (n < 2) return motion;
   if (opt.levels > 0 && (int64_t{1} << opt.levels) > n)
     throw UsageError("msp: " + std::to_string(opt.levels) + " bands need at least " +
                 std::to_string(1 << opt.levels) + " frames; the motion has " + std::to_string(n));
   if (static_cast<int>(opt.gains.size()) > fb)
     throw UsageError("msp: " + std::to_string(opt.gains.size()) + " gains given but a motion of " +
                 std::to_string(n) + " frames has " + std::to_string(fb) + " bands");
+  if (n < 2) return motion;
   std::vector<char> joint_on(skel.num_joints(), opt.joints.empty());
   for (const std::string& name : opt.joints) {
     const int j = skel.Find(name);

@@ -157,7 +157,8 @@ Motion Retarget(const Skeleton& src, const Motion& in, const Skeleton& dst, cons
         if (src_of[j] == foot) tfoot = j;
         if (src_of[j] == toe) ttoe = j;
       }
-      if (tfoot < 0) throw Error("retarget: the source foot '" + src.joints[foot].name + "' is not mapped");
+      if (tfoot < 0) throw Error("retarget: the source foot '" + src.joints[foot].name +
+                                 "' is not mapped (map it, or give --no-lock-feet)");
       if (ttoe < 0) {
         const auto kids = dst.Children(tfoot);
         if (kids.empty()) throw Error("retarget: the target foot '" + dst.joints[tfoot].name + "' has no toe");

@@ -103,14 +103,15 @@ Runner SetupFilter(CLI::App* app) {
       // What the file carries besides the trajectories (a C3D's analog channels,
       // descriptions, first frame) goes through unchanged: filtering keeps the timing.
       C3dFile m = ReadMarkerFile(a->in);
-      m.markers = edit::FilterMarkers(m.markers, f);
+      NamingFile(a->in, [&] { m.markers = edit::FilterMarkers(m.markers, f); });
       WriteMarkerFile(a->out, m);
       rep.Add("filter", "markers", m.markers.num_markers(), "count");
       rep.Add("filter", "frames", m.markers.num_frames, "count");
     } else {
       const auto opt = a->files.Options();
       const edit::MotionFile m = edit::ReadMotionFile(a->in, opt);
-      const Motion out = edit::FilterMotion(m.skeleton, m.motion, f);
+      Motion out;
+      NamingFile(a->in, [&] { out = edit::FilterMotion(m.skeleton, m.motion, f); });
       edit::WriteMotionFile(a->out, m.skeleton, out, opt, m.asf.get());
       rep.Add("filter", "frames", m.motion.num_frames, "count");
       rep.Add("filter", "channels", m.motion.num_channels, "count");

@@ -190,9 +190,12 @@ Runner SetupWalk(CLI::App* app) {
     const graph::MotionGraph g = graph::LoadMotionGraph(a->graph);
     graph::WalkSummary s;
     std::unique_ptr<Progress> bar;
-    const Motion m = graph::WalkMotionGraph(g, w, &s, [&](long done, long total) {
-      if (!bar) bar = std::make_unique<Progress>("walking", total);
-      bar->Update(done);
+    Motion m;
+    NamingFile(a->graph, [&] {
+      m = graph::WalkMotionGraph(g, w, &s, [&](long done, long total) {
+        if (!bar) bar = std::make_unique<Progress>("walking", total);
+        bar->Update(done);
+      });
     });
     if (bar) bar->Done();
     edit::MotionFileOptions fo;

@@ -72,7 +72,8 @@ Runner SetupRetarget(CLI::App* app) {
     Motion rested_motion;
     graph::RestOnTarget(src, m, dst, map, &rested, &rested_motion);
     RetargetSummary s;
-    const Motion out = Retarget(rested, rested_motion, dst, map, a->o, &s);
+    Motion out;
+    NamingFile(a->map.empty() ? a->target : a->map, [&] { out = Retarget(rested, rested_motion, dst, map, a->o, &s); });
     WriteMotion(a->out, dst, out, wo);
     Report rep;
     rep.Add("retarget", "frames", m.num_frames, "count");

@@ -199,6 +199,10 @@ TEST(EditCli, CommandsRunAndUsageErrorsExitTwo) {
   EXPECT_EQ(RunCli("edit msp " + a + " --out " + dir / "m.bvh --gains 1,x", &log), 2) << log;
   EXPECT_EQ(RunCli("edit filter " + a + " --out " + dir / "f.bvh --kind median", &log), 2) << log;
   EXPECT_EQ(RunCli("edit warp " + a + " --out " + dir / "w.bvh --key Nose.Xrotation:1:2", &log), 2) << log;
+  // A cutoff above the Nyquist rate: the error names the file and both rates.
+  EXPECT_EQ(RunCli("edit filter " + a + " --out " + dir / "f2.bvh --cutoff 80", &log), 1) << log;
+  EXPECT_NE(log.find(a + ": Butterworth: the cutoff (80 Hz)"), std::string::npos) << log;
+  EXPECT_NE(log.find("half the frame rate (60 Hz)"), std::string::npos) << log;
   EXPECT_EQ(RunCli("edit filter " + dir / "missing.bvh --out " + dir / "f.bvh", &log), 1) << log;
   EXPECT_NE(log.find("missing.bvh"), std::string::npos);
   EXPECT_FALSE(std::filesystem::exists(dir / "m.bvh"));
