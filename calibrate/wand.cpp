@@ -287,6 +287,12 @@ class Initialiser {
   // others triangulated named cameras that had not moved). The worst is re-posed from
   // the others' points, and the rest judged again. A camera with fewer than two
   // partners cannot be told from its partner and is left to the bundle adjustment.
+  // Every camera registered at the rig's pose, every frame triangulated from them.
+  void FromPoses() {
+    for (int c = 0; c < rig_.size(); ++c) Register(c, rig_.cameras[c].pose);
+    TriangulateAll(-1);
+  }
+
   std::vector<int> StartFromRig() {
     const int C = rig_.size();
     for (int c = 0; c < C; ++c) Register(c, rig_.cameras[c].pose);
@@ -849,44 +855,49 @@ WandSummary CalibrateRigFromWand(const Detections& input, const WandOptions& opt
     init.Run();
   }
 
-  // 3. Bundle adjustment.
-  WandBundleProblem p;
-  p.offsets = opt.wand.Offsets();
-  p.cameras = rig->cameras;
-  for (int c = 0; c < C; ++c) p.cameras[c].pose = init.poses()[c];
-  p.fixed_camera = init.reference() >= 0 ? init.reference() : 0;
-  p.scale_camera = init.scale_camera() >= 0 ? init.scale_camera() : (p.fixed_camera + 1) % C;
-  p.wands.assign(det.num_frames(), {0, 0, 0, 0, 0, 1});
-  p.frame_used.assign(det.num_frames(), false);
-  for (int f = 0; f < det.num_frames(); ++f) {
-    if (!init.FrameValid(f)) continue;
-    const auto& m = init.FrameMarkers(f);
-    if (n == 1) {
-      p.wands[f] = {m[0].x(), m[0].y(), m[0].z(), 0, 0, 0};
-    } else {
-      const Vec3 d = (m[n - 1] - m[0]).normalized();
-      Vec3 p0 = Vec3::Zero();
-      for (int i = 0; i < n; ++i) p0 += m[i] - p.offsets[i] * d;
-      p0 /= n;
-      p.wands[f] = {p0.x(), p0.y(), p0.z(), d.x(), d.y(), d.z()};
+  // 3. Bundle adjustment, from an initialiser's poses and wands.
+  const auto make_problem = [&](const Initialiser& from, const std::vector<Camera>& cameras,
+                                std::vector<WandObservation> all) {
+    WandBundleProblem q;
+    q.offsets = opt.wand.Offsets();
+    q.cameras = cameras;
+    for (int c = 0; c < C; ++c) q.cameras[c].pose = from.poses()[c];
+    q.fixed_camera = from.reference() >= 0 ? from.reference() : 0;
+    q.scale_camera = from.scale_camera() >= 0 ? from.scale_camera() : (q.fixed_camera + 1) % C;
+    q.wands.assign(det.num_frames(), {0, 0, 0, 0, 0, 1});
+    q.frame_used.assign(det.num_frames(), false);
+    for (int f = 0; f < det.num_frames(); ++f) {
+      if (!from.FrameValid(f)) continue;
+      const auto& m = from.FrameMarkers(f);
+      if (n == 1) {
+        q.wands[f] = {m[0].x(), m[0].y(), m[0].z(), 0, 0, 0};
+      } else {
+        const Vec3 d = (m[n - 1] - m[0]).normalized();
+        Vec3 p0 = Vec3::Zero();
+        for (int i = 0; i < n; ++i) p0 += m[i] - q.offsets[i] * d;
+        p0 /= n;
+        q.wands[f] = {p0.x(), p0.y(), p0.z(), d.x(), d.y(), d.z()};
+      }
+      q.frame_used[f] = true;
     }
-    p.frame_used[f] = true;
-  }
-  // Flips and gross mismatches against the initial wands.
-  for (WandObservation& o : obs) {
-    if (!p.frame_used[o.frame]) {
-      o.inlier = false;
-      continue;
+    // Flips and gross mismatches against the initial wands.
+    for (WandObservation& o : all) {
+      if (!q.frame_used[o.frame]) {
+        o.inlier = false;
+        continue;
+      }
+      double e[2] = {0, 0};
+      for (int fl = 0; fl < (n == 1 ? 1 : 2); ++fl) {
+        o.flipped = fl == 1;
+        for (int i = 0; i < n; ++i) e[fl] = std::max(e[fl], WandMarkerError(q, o, i).norm());
+      }
+      o.flipped = n > 1 && e[1] < e[0];
+      o.inlier = std::min(e[0], n == 1 ? e[0] : e[1]) < 4 * opt.init_threshold_px;
     }
-    double e[2] = {0, 0};
-    for (int fl = 0; fl < (n == 1 ? 1 : 2); ++fl) {
-      o.flipped = fl == 1;
-      for (int i = 0; i < n; ++i) e[fl] = std::max(e[fl], WandMarkerError(p, o, i).norm());
-    }
-    o.flipped = n > 1 && e[1] < e[0];
-    o.inlier = std::min(e[0], n == 1 ? e[0] : e[1]) < 4 * opt.init_threshold_px;
-  }
-  p.obs = obs;
+    q.obs = std::move(all);
+    return q;
+  };
+  WandBundleProblem p = make_problem(init, rig->cameras, obs);
   BundleOptions bo;
   bo.robust_loss_px = opt.robust_loss_px;
   bo.outlier_sigmas = opt.outlier_sigmas;
@@ -897,16 +908,17 @@ WandSummary CalibrateRigFromWand(const Detections& input, const WandOptions& opt
 
   // 3b. Camera frames left out for stray centroids, taken back where the wand the other
   // cameras see picks out its markers (each the nearest detection within 5 sigmas, and
-  // nearer to its marker's image than to the others'), then adjusted again.
+  // nearer to its marker's image than to the others'); adjusted again in 3c.
   std::vector<int> recovered(C, 0);
-  if (opt.recover_stray_frames) {
+  size_t taken_back = 0;
+  {
     const double r = std::max(1, bs.residuals);
     const double sigma = bs.rms_px / std::sqrt(2.0 * std::max(1e-3, 1.0 - double(bs.parameters) / r));
     const double gate = 5 * std::max(sigma, 0.01);
     std::vector<Vec2> proj(static_cast<size_t>(n));
     std::vector<char> proj_ok(static_cast<size_t>(n));
     const size_t before = p.obs.size();
-    for (int f = 0; f < det.num_frames(); ++f) {
+    for (int f = 0; f < det.num_frames() && opt.recover_stray_frames; ++f) {
       if (!p.frame_used[f]) continue;
       for (int c = 0; c < C; ++c) {
         if (!stray[f][c]) continue;
@@ -932,15 +944,36 @@ WandSummary CalibrateRigFromWand(const Detections& input, const WandOptions& opt
         ++recovered[c];
       }
     }
-    if (p.obs.size() > before) {
-      const double first_initial_rms = bs.initial_rms_px, first_seconds = bs.seconds;
-      const int first_iterations = bs.iterations, first_outliers = bs.outliers;
-      bs = RunWandBundle(bo, &p);
-      bs.initial_rms_px = first_initial_rms;
-      bs.seconds += first_seconds;
-      bs.iterations += first_iterations;
-      bs.outliers += first_outliers;
-    }
+    taken_back = p.obs.size() - before;
+  }
+  // 3c. Whatever the first adjustment set aside (views beyond 4 init thresholds of the
+  // initial wands, views and whole frames dropped while a badly started camera was still
+  // far off) is judged again from the adjusted poses: every frame triangulated anew
+  // from them, as a refinement of an existing rig starts, and adjusted again. A wave
+  // the first pass kept whole is not run twice.
+  std::vector<int> views_of_frame(det.num_frames(), 0);
+  for (const WandObservation& o : p.obs) ++views_of_frame[o.frame];
+  int set_aside = 0;
+  for (const WandObservation& o : p.obs)
+    set_aside += views_of_frame[o.frame] >= 2 && (!o.inlier || !p.frame_used[o.frame]);
+  if (set_aside > 0 || taken_back > 0) {
+    Rig adjusted = *rig;
+    for (int c = 0; c < C; ++c) adjusted.cameras[c] = p.cameras[c];
+    std::vector<WandObservation> all = p.obs;
+    for (WandObservation& o : all) o.inlier = true, o.flipped = false;
+    Initialiser again(opt, adjusted, &all, det.num_frames());
+    again.FromPoses();
+    WandBundleProblem q = make_problem(again, p.cameras, all);
+    q.fixed_camera = p.fixed_camera;
+    q.scale_camera = p.scale_camera;
+    const double first_initial_rms = bs.initial_rms_px, first_seconds = bs.seconds;
+    const int first_iterations = bs.iterations;
+    BundleSummary bq = RunWandBundle(bo, &q);
+    bq.initial_rms_px = first_initial_rms;
+    bq.seconds += first_seconds;
+    bq.iterations += first_iterations;
+    p = std::move(q);
+    bs = bq;
   }
   std::vector<std::string> early_warnings;
   for (int c = 0; c < C; ++c)

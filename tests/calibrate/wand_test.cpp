@@ -273,6 +273,37 @@ TEST(WandDegenerate, StaticReflectionsAreMasked) {
   }
 }
 
+// A wave whose initialisation starts badly (studio-8, 600 frames, half a stray a frame,
+// seed 1: 7.1 px RMS after the initialisation) once lost 1,307 of its views as outliers
+// (every view more than 4 init thresholds off, and those dropped while a camera was
+// still far off) and with them 0.46 mm of accuracy. Everything set aside is judged again
+// from the adjusted poses: the views are kept, and the accuracy with them.
+TEST(WandDegenerate, ABadStartLosesNoViews) {
+  const Rig truth = synth::MakeStudioRig();
+  synth::WandWaveOptions wo = ShortThreeMarkerWave();
+  wo.seed = 1;
+  WandOptions opt;
+  opt.wand.spacings = wo.spacings;
+  const synth::WandWave clean_wave = synth::SynthesizeWandWave(truth, wo);
+  Rig clean_rig = IntrinsicsOnly(truth);
+  const WandSummary clean = CalibrateRigFromWand(clean_wave.detections, opt, &clean_rig);
+  wo.spurious_per_frame = 0.5;
+  const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
+  Rig rig = IntrinsicsOnly(truth);
+  const WandSummary s = CalibrateRigFromWand(w.detections, opt, &rig);
+  EXPECT_GT(s.initial_rms_px, 2.0);  // the bad start this test is about
+  int views = 0, clean_views = 0, outliers = 0;
+  for (int c = 0; c < truth.size(); ++c) {
+    views += s.cameras[c].views;
+    clean_views += clean.cameras[c].views;
+    outliers += s.cameras[c].outliers;
+  }
+  EXPECT_GE(views, clean_views * 99 / 100);
+  EXPECT_LT(outliers, views / 100);
+  EXPECT_LT(CompareRigs(rig, truth, false).max_centre_error_m, kCentreTolShortM);
+  EXPECT_LT(Rad2Deg(CompareRigs(rig, truth, false).max_angle_error_rad), kAngleTolShortDeg);
+}
+
 TEST(WandSpec, ParsesAndRejects) {
   EXPECT_EQ(WandSpec::Parse("0.2,0.3").spacings.size(), 2u);
   EXPECT_EQ(WandSpec::Parse("0").NumMarkers(), 1);
