@@ -82,6 +82,36 @@ void InitialiseRootFromMarkers(const Skeleton& s, const std::vector<int>& joint,
 
 namespace {
 
+// The branch guard (IKOptions::branch_guard): a joint stepping more than
+// kBranchLeapRatio times the largest marker step plus kBranchLeapSlackM between two
+// frames has leapt; the frame is solved again with kBranchPriorFactors times the
+// smoothness weight, in turn until one does not leap, and the solution that steps least
+// is kept among those whose marker RMS is within kBranchFitSlack (and kBranchFitSlackM)
+// of the leap's.
+constexpr double kBranchLeapRatio = 1.5;
+constexpr double kBranchLeapSlackM = 0.02;
+constexpr double kBranchPriorFactors[] = {10.0, 100.0};
+constexpr double kBranchFitSlack = 0.1;
+constexpr double kBranchFitSlackM = 0.001;
+
+// The largest distance a joint moves between two poses (world, metres).
+double LargestJointStep(const Skeleton& skel, const double* a, const double* b) {
+  std::vector<Eigen::Isometry3d> A, B;
+  skel.ForwardKinematics(a, &A);
+  skel.ForwardKinematics(b, &B);
+  double m = 0;
+  for (size_t j = 0; j < A.size() && j < B.size(); ++j) m = std::max(m, (A[j].translation() - B[j].translation()).norm());
+  return m;
+}
+
+// The largest distance a marker seen in frames f - 1 and f moves between them.
+double LargestMarkerStep(const MarkerTrajectories& mk, int f) {
+  double m = 0;
+  for (int k = 0; k < mk.num_markers(); ++k)
+    if (mk.valid(f, k) && mk.valid(f - 1, k)) m = std::max(m, (mk.at(f, k) - mk.at(f - 1, k)).norm());
+  return m;
+}
+
 // Over a gap this long the interpolation meets the sides' velocities; longer gaps draw
 // them towards the straight line's (measured on a synthetic walk with the leg's markers
 // lost: 0.25 s is within 10 % of the cubic's error on gaps of 0.15-0.4 s and of the
@@ -316,7 +346,42 @@ Motion SolveIKAnalytic(const Skeleton& skel, const std::vector<MarkerBinding>& b
     } else {
       const bool use_prior = o.smoothness > 0 && solved_run >= 1;
       fo.prior_weight = use_prior ? o.smoothness : 0.0;
+      const std::vector<double> start = x;
       solve_frame(f, use_prior ? prev.data() : nullptr, nullptr);
+      // A joint that leaps while no marker does: the solve took another branch (an arm
+      // turned about its own axis the other way), which the markers tell apart poorly.
+      // The frame is solved again from the same start held closer to the previous pose,
+      // and such a solution is kept when it fits the markers nearly as well (see
+      // kBranchPriorFactors).
+      if (use_prior && o.branch_guard && f > 0 && solved[f - 1]) {
+        const double leap = LargestJointStep(skel, prev.data(), x.data());
+        const double marker_step = LargestMarkerStep(mk, f);
+        const double limit = kBranchLeapRatio * marker_step + kBranchLeapSlackM;
+        if (leap > limit) {
+          std::vector<double> best = x;
+          FrameFit best_fit = fit[f];
+          double best_step = leap;
+          const double rms_leapt = std::sqrt(best_fit.sq / std::max(1, best_fit.res));
+          for (double factor : kBranchPriorFactors) {
+            x = start;
+            fo.prior_weight = factor * o.smoothness;
+            solve_frame(f, prev.data(), nullptr);
+            const double held = LargestJointStep(skel, prev.data(), x.data());
+            const double rms_held = std::sqrt(fit[f].sq / std::max(1, fit[f].res));
+            if (held < best_step && rms_held <= rms_leapt * (1 + kBranchFitSlack) + kBranchFitSlackM) {
+              best = x;
+              best_fit = fit[f];
+              best_step = held;
+            }
+            if (best_step <= limit) break;
+          }
+          fo.prior_weight = o.smoothness;
+          if (best_step < leap) ++s.branch_frames;
+          x = best;
+          fit[f] = best_fit;
+          std::copy(x.begin(), x.end(), m.frame(f));
+        }
+      }
     }
     prev2.swap(prev);
     prev = x;

@@ -29,6 +29,10 @@ struct IKOptions {
   int min_markers = 4;          // frames with fewer labelled markers are left at the previous pose
   bool use_limits = true;       // keep channels within the skeleton's joint limits (where set)
   bool predict = true;          // warm start from a constant-velocity prediction, not the last pose
+  // A frame whose solution leaps (a joint moving far more than any marker: the solve
+  // took another branch, such as an arm turned about its axis the other way) is solved
+  // again held closer to the previous pose, and that is kept when it fits as well.
+  bool branch_guard = true;
   double outlier_distance = 0.03;  // metres: a solved marker this far off counts as an outlier
   // Per-take marker placement: when the first pass leaves more than this share of the
   // samples beyond outlier_distance (the marker set is not where this subject wears its
@@ -66,6 +70,7 @@ struct IKSummary {
   double mean_markers = 0;          // markers used per frame
   double mean_iterations = 0;       // solver iterations per solved frame (both gap passes)
   long gap_frames = 0;              // frames solved with a gap prior (some marker missing)
+  long branch_frames = 0;           // frames whose leap the branch guard held back
   double seconds = 0;
   // Per-take marker placement (IKOptions::place_markers_*): whether it ran, the first
   // pass's figures, and how far the markers moved (RMS and largest).

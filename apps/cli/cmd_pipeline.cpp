@@ -497,6 +497,7 @@ Runner SetupSolve(CLI::App* app) {
     rep.Add("solve", "outlier marker samples", static_cast<double>(s.outlier_samples), "count");
     rep.Add("solve", "iterations per frame", s.mean_iterations, "count");
     rep.Add("solve", "frames with markers missing (gap prior)", static_cast<double>(s.gap_frames), "count");
+    rep.Add("solve", "frames held back from a leap (branch guard)", static_cast<double>(s.branch_frames), "count");
     if (s.markers_placed) {
       rep.Add("solve", "first pass marker residual RMS", 1000 * s.first_pass_rms_residual_m, "mm");
       rep.Add("solve", "first pass outlier marker samples", static_cast<double>(s.first_pass_outlier_samples), "count");

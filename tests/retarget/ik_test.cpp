@@ -9,13 +9,18 @@
 
 #include "core/body_model.h"
 #include "data-synth/performer.h"
+#include "formats/c3d.h"
 #include "retarget/ik.h"
+#include "test_util.h"
 
 namespace mocap {
 namespace {
 
 constexpr double kExactAngleDeg = 0.05;  // RMS, noise-free markers
 constexpr double kIkNoiseM = 0.0005;       // 0.5 mm marker noise
+// A joint's largest step between frames against the largest marker step of the take
+// (CMU 85_02: markers step up to 10.3 cm a frame).
+constexpr double kJointOverMarkerStep = 1.5;
 
 using testing::AngleRmsDeg;
 
@@ -250,6 +255,44 @@ TEST(IK, ATakeWithoutGapsIsSolvedAsWithoutTheGapPrior) {
   const Motion a = SolveIK(s, ms, m, without, &s0), b = SolveIK(s, ms, m, IKOptions{}, &s1);
   EXPECT_EQ(s1.gap_frames, 0);
   EXPECT_EQ(a.values, b.values);
+}
+
+// CMU 85_02 through the built-in skeleton and marker set: the left arm's markers move
+// smoothly through frames 660-700, but the solve of a frame could take the arm's other
+// branch (turned about its axis the other way), the elbow leaping 15-26 cm in one frame
+// and back. The branch guard solves such a frame again held closer to the previous pose.
+TEST(IK, NoJointLeapsWhereTheMarkersDoNot) {
+  MOCAP_REQUIRE_SHARED_DATA(data);
+  const MarkerTrajectories mk = ReadC3d(data + "/c3d/cmu-85_02.c3d");
+  double marker_step = 0;
+  for (int f = 1; f < mk.num_frames; ++f)
+    for (int k = 0; k < mk.num_markers(); ++k)
+      if (mk.valid(f, k) && mk.valid(f - 1, k)) marker_step = std::max(marker_step, (mk.at(f, k) - mk.at(f - 1, k)).norm());
+  // As `mocap solve` does: the markers placed and the bones fitted on the take.
+  const Skeleton s = BuiltinSkeleton();
+  Skeleton fitted_with, fitted_without;
+  auto largest_joint_step = [&](const Motion& m, const Skeleton& on) {
+    double worst = 0;
+    std::vector<Eigen::Isometry3d> A, B;
+    for (int f = 1; f < m.num_frames; ++f) {
+      on.ForwardKinematics(m.frame(f - 1), &A);
+      on.ForwardKinematics(m.frame(f), &B);
+      for (size_t j = 0; j < A.size(); ++j) worst = std::max(worst, (A[j].translation() - B[j].translation()).norm());
+    }
+    return worst;
+  };
+  IKOptions o;
+  IKSummary guarded, unguarded;
+  const Motion with = SolveIK(s, BuiltinMarkerSet(), mk, o, &guarded, {}, &fitted_with);
+  o.branch_guard = false;
+  const Motion without = SolveIK(s, BuiltinMarkerSet(), mk, o, &unguarded, {}, &fitted_without);
+  const double step_with = largest_joint_step(with, fitted_with), step_without = largest_joint_step(without, fitted_without);
+  std::printf("largest marker step %.1f cm; joint step %.1f cm guarded (%ld frames held), %.1f cm not; "
+              "residual %.2f / %.2f mm\n", 100 * marker_step, 100 * step_with, guarded.branch_frames,
+              100 * step_without, 1000 * guarded.rms_residual_m, 1000 * unguarded.rms_residual_m);
+  EXPECT_LT(step_with, kJointOverMarkerStep * marker_step);
+  EXPECT_GT(step_without, kJointOverMarkerStep * marker_step);  // what the guard is for
+  EXPECT_LE(guarded.rms_residual_m, unguarded.rms_residual_m);
 }
 
 TEST(IK, RejectsMarkersThatMatchNothing) {
