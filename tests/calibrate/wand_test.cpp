@@ -186,6 +186,13 @@ synth::WandWaveOptions ShortThreeMarkerWave() {
   return wo;
 }
 
+// Calibrates `truth`'s intrinsics-only copy from a wave of `truth` (the rig in *rig).
+WandSummary CalibrateWave(const Rig& truth, const synth::WandWaveOptions& wo, const WandOptions& opt, Rig* rig) {
+  const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
+  *rig = IntrinsicsOnly(truth);
+  return CalibrateRigFromWand(w.detections, opt, rig);
+}
+
 // Stray centroids (reflections, other markers) beside the wand: frames with up to 32
 // centroids are searched (8 had been the limit: 5 strays a frame on average left out 38%
 // of the frames); a camera's frame left out for strays is taken back when the wand the
@@ -249,13 +256,10 @@ TEST(WandDegenerate, StaticReflectionsAreMasked) {
     wo.spacings = spacings;
     WandOptions opt;
     opt.wand.spacings = spacings;
-    const synth::WandWave clean_wave = synth::SynthesizeWandWave(truth, wo);
-    Rig clean_rig = IntrinsicsOnly(truth);
-    const WandSummary clean = CalibrateRigFromWand(clean_wave.detections, opt, &clean_rig);
+    Rig clean_rig, rig;
+    const WandSummary clean = CalibrateWave(truth, wo, opt, &clean_rig);
     wo.reflections = 3;
-    const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
-    Rig rig = IntrinsicsOnly(truth);
-    const WandSummary s = CalibrateRigFromWand(w.detections, opt, &rig);
+    const WandSummary s = CalibrateWave(truth, wo, opt, &rig);
     EXPECT_EQ(s.static_spots, 3 * truth.size());
     const bool one_led = spacings[0] == 0;
     const RigComparison cmp = CompareRigs(rig, truth, one_led);
@@ -268,8 +272,7 @@ TEST(WandDegenerate, StaticReflectionsAreMasked) {
     }
     // Without the mask, every frame of a camera shows more centroids than the wand's markers.
     opt.mask.enabled = false;
-    rig = IntrinsicsOnly(truth);
-    EXPECT_THROW(CalibrateRigFromWand(w.detections, opt, &rig), Error);
+    EXPECT_THROW(CalibrateWave(truth, wo, opt, &rig), Error);
   }
 }
 
@@ -284,13 +287,10 @@ TEST(WandDegenerate, ABadStartLosesNoViews) {
   wo.seed = 1;
   WandOptions opt;
   opt.wand.spacings = wo.spacings;
-  const synth::WandWave clean_wave = synth::SynthesizeWandWave(truth, wo);
-  Rig clean_rig = IntrinsicsOnly(truth);
-  const WandSummary clean = CalibrateRigFromWand(clean_wave.detections, opt, &clean_rig);
+  Rig clean_rig, rig;
+  const WandSummary clean = CalibrateWave(truth, wo, opt, &clean_rig);
   wo.spurious_per_frame = 0.5;
-  const synth::WandWave w = synth::SynthesizeWandWave(truth, wo);
-  Rig rig = IntrinsicsOnly(truth);
-  const WandSummary s = CalibrateRigFromWand(w.detections, opt, &rig);
+  const WandSummary s = CalibrateWave(truth, wo, opt, &rig);
   EXPECT_GT(s.initial_rms_px, 2.0);  // the bad start this test is about
   int views = 0, clean_views = 0, outliers = 0;
   for (int c = 0; c < truth.size(); ++c) {

@@ -208,11 +208,17 @@ TEST(DamagedCsv, UnevenTimeStepsAreAnErrorAtTheirLine) {
   EXPECT_DOUBLE_EQ(m.fps, 100.0);
 }
 
-TEST(DamagedTrc, AByteOrderMarkAndTheFirstFrameNumberAreRead) {
+// One marker "A" moving 1 mm a frame along x.
+MarkerTrajectories OneMarkerTake(double fps, int frames) {
   MarkerTrajectories m;
-  m.fps = 50;
-  m.Resize(3, {"A"});
-  for (int f = 0; f < 3; ++f) m.at(f, 0) = Eigen::Vector3d(0.001 * f, 0, 0);
+  m.fps = fps;
+  m.Resize(frames, {"A"});
+  for (int f = 0; f < frames; ++f) m.at(f, 0) = Eigen::Vector3d(0.001 * f, 0, 0);
+  return m;
+}
+
+TEST(DamagedTrc, AByteOrderMarkAndTheFirstFrameNumberAreRead) {
+  const MarkerTrajectories m = OneMarkerTake(50, 3);
   TrcWriteOptions o;
   o.first_frame = 100;
   const std::string text = "\xEF\xBB\xBF" + TrcToString(m, "x.trc", o);
@@ -226,10 +232,7 @@ TEST(DamagedTrc, AByteOrderMarkAndTheFirstFrameNumberAreRead) {
 }
 
 TEST(DamagedTrc, TheTimeColumnIsKept) {
-  MarkerTrajectories m;
-  m.fps = 100;
-  m.Resize(4, {"A"});
-  for (int f = 0; f < 4; ++f) m.at(f, 0) = Eigen::Vector3d(0.001 * f, 0, 0);
+  const MarkerTrajectories m = OneMarkerTake(100, 4);
   // A take starting 2.5 s in: its first Time is read and written back.
   TrcWriteOptions o;
   o.first_time = 2.5;
@@ -256,10 +259,7 @@ TEST(DamagedTrc, TheTimeColumnIsKept) {
 }
 
 TEST(DamagedTrc, ASkippedOrRepeatedFrameNumberIsAnErrorAtItsRow) {
-  MarkerTrajectories m;
-  m.fps = 100;
-  m.Resize(4, {"A"});
-  for (int f = 0; f < 4; ++f) m.at(f, 0) = Eigen::Vector3d(0.001 * f, 0, 0);
+  const MarkerTrajectories m = OneMarkerTake(100, 4);
   TrcWriteOptions o;
   o.first_frame = 500;
   const std::string text = TrcToString(m, "x.trc", o);

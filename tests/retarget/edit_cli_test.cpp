@@ -50,6 +50,20 @@ std::string WriteWalk(const testing::TempDir& dir, const std::string& name, uint
   return p;
 }
 
+// The largest distance between the same joint (by index) of two motions on their own
+// skeletons, every `step` frames.
+double WorstJointDistance(const BvhFile& x, const BvhFile& y, int step) {
+  EXPECT_EQ(x.motion.num_frames, y.motion.num_frames);
+  std::vector<Eigen::Isometry3d> A, B;
+  double worst = 0;
+  for (int f = 0; f < std::min(x.motion.num_frames, y.motion.num_frames); f += step) {
+    x.skeleton.ForwardKinematics(x.motion.frame(f), &A);
+    y.skeleton.ForwardKinematics(y.motion.frame(f), &B);
+    for (size_t j = 0; j < A.size() && j < B.size(); ++j) worst = std::max(worst, (A[j].translation() - B[j].translation()).norm());
+  }
+  return worst;
+}
+
 TEST(EditCli, IdentityOperationsReturnTheMotionUnchanged) {
   testing::TempDir dir("edit-cli");
   const std::string in = WriteWalk(dir, "walk.bvh", 1, 1.5);
@@ -118,16 +132,7 @@ TEST(RetargetCli, ZUpFilesAreReadZUp) {
       << log;
   BvhOptions zr;
   zr.up = 'Z';
-  const BvhFile y = ReadBvh(dir / "y.bvh"), zb = ReadBvh(dir / "z.bvh", zr);
-  ASSERT_EQ(y.motion.num_frames, zb.motion.num_frames);
-  std::vector<Eigen::Isometry3d> A, B;
-  double worst = 0;
-  for (int f = 0; f < y.motion.num_frames; f += 10) {
-    y.skeleton.ForwardKinematics(y.motion.frame(f), &A);
-    zb.skeleton.ForwardKinematics(zb.motion.frame(f), &B);
-    for (int j = 0; j < y.skeleton.num_joints(); ++j) worst = std::max(worst, (A[j].translation() - B[j].translation()).norm());
-  }
-  EXPECT_LT(worst, kTurnedRestJointM);
+  EXPECT_LT(WorstJointDistance(ReadBvh(dir / "y.bvh"), ReadBvh(dir / "z.bvh", zr), 10), kTurnedRestJointM);
 }
 
 TEST(EditCli, BlendPutsBOnASkeleton) {
@@ -145,16 +150,7 @@ TEST(EditCli, BlendPutsBOnASkeleton) {
   ASSERT_EQ(RunCli("edit blend " + a + " " + b + " --out " + dir / "same.bvh", &log), 0) << log;
   ASSERT_EQ(RunCli("edit blend " + a + " " + dir / "tall.bvh --out " + dir / "tall_out.bvh", &log), 0) << log;
   EXPECT_NE(log.find("retargeted"), std::string::npos) << log;
-  const BvhFile x = ReadBvh(dir / "same.bvh"), y = ReadBvh(dir / "tall_out.bvh");
-  ASSERT_EQ(x.motion.num_frames, y.motion.num_frames);
-  std::vector<Eigen::Isometry3d> A, B;
-  double worst = 0;
-  for (int f = 0; f < x.motion.num_frames; f += 5) {
-    x.skeleton.ForwardKinematics(x.motion.frame(f), &A);
-    y.skeleton.ForwardKinematics(y.motion.frame(f), &B);
-    for (int j = 0; j < x.skeleton.num_joints(); ++j) worst = std::max(worst, (A[j].translation() - B[j].translation()).norm());
-  }
-  EXPECT_LT(worst, kRetargetedBlendM);
+  EXPECT_LT(WorstJointDistance(ReadBvh(dir / "same.bvh"), ReadBvh(dir / "tall_out.bvh"), 5), kRetargetedBlendM);
 }
 
 TEST(EditCli, AcclaimInAcclaimOut) {
