@@ -15,6 +15,12 @@
 namespace mocap {
 
 namespace {
+
+// "NaN", "nan", "-nan" (OpenSim's and C's spellings of a missing value).
+bool IsNanWord(std::string_view w) {
+  if (!w.empty() && (w[0] == '-' || w[0] == '+')) w.remove_prefix(1);
+  return w.size() == 3 && (w[0] | 0x20) == 'n' && (w[1] | 0x20) == 'a' && (w[2] | 0x20) == 'n';
+}
 double UnitScale(std::string_view u, const std::string& path, long line) {
   const std::string s(Trim(u));
   if (s == "mm") return 1e-3;
@@ -149,7 +155,8 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
       int present = 0;
       for (int a = 0; a < 3; ++a) {
         const std::string_view cell = c0 + a < f.size() ? Trim(f[c0 + a]) : std::string_view();
-        if (cell.empty()) continue;
+        // OpenSim writes a missing marker as NaN: the same as empty cells.
+        if (cell.empty() || IsNanWord(cell)) continue;
         ++present;
         if (!ParseDouble(cell, &p[a]))
           throw Error(AtLine(path, rl) + "bad number '" + std::string(cell) + "' for marker " + names[k]);

@@ -88,7 +88,12 @@ TEST(Trc, BadInputNamesTheLine) {
   const std::string h =
       "PathFileType\t4\t(X/Y/Z)\tx.trc\nDataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
       "OrigDataStartFrame\tOrigNumFrames\n100\t100\t2\t1\tmm\t100\t1\t2\nFrame#\tTime\tA\t\t\n\t\tX1\tY1\tZ1\n\n";
-  ExpectLine(h + "1\t0\t1\t2\t3\n2\t0.01\t1\tnan\t3\n", "bad.trc:8:");
+  ExpectLine(h + "1\t0\t1\t2\t3\n2\t0.01\t1\tnan\t3\n", "bad.trc:8:");  // one NaN: a partial sample
+  ExpectLine(h + "1\t0\t1\t2\t3\n2\t0.01\t1\tinf\t3\n", "bad.trc:8:");
+  // A marker missing as three NaN (as OpenSim writes it) is a gap, as three empty cells.
+  const MarkerTrajectories gap = ParseTrc(h + "1\t0\t1\t2\t3\n2\t0.01\tNaN\tNaN\tNaN\n", "nan.trc");
+  EXPECT_TRUE(gap.valid(0, 0));
+  EXPECT_FALSE(gap.valid(1, 0));
   ExpectLine(h + "1\t0\t1\t2\t3\n2\t0.01\t1\t\t3\n", "bad.trc:8:");  // partial sample
   ExpectLine(h + "1\t0\t1\t2\t3\n", "NumFrames says 2");
   ExpectLine(h + "1\t0\t1\t2\t3\n2\t0\t1\t2\t3\n3\t0\t1\t2\t3\n", "bad.trc:9:");
