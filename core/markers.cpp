@@ -1,6 +1,8 @@
 // Marker trajectory storage.
 #include "core/markers.h"
 
+#include <map>
+
 #include "core/markerset.h"
 
 namespace mocap {
@@ -29,6 +31,29 @@ std::string PrefixOf(const std::string& label) {
   return c == std::string::npos ? std::string() : label.substr(0, c);
 }
 }  // namespace
+
+std::string RepeatedLabels(const std::vector<std::string>& labels) {
+  std::map<std::string, std::vector<size_t>> at;
+  for (size_t i = 0; i < labels.size(); ++i) at[labels[i]].push_back(i + 1);
+  std::string out;
+  int told = 0, more = 0;
+  for (size_t i = 0; i < labels.size(); ++i) {
+    auto it = at.find(labels[i]);
+    if (it == at.end() || it->second.size() < 2) continue;
+    if (told == 8) {
+      ++more;
+    } else {
+      std::string cols;
+      for (size_t k = 0; k < it->second.size(); ++k)
+        cols += (k == 0 ? "" : k + 1 == it->second.size() ? " and " : ", ") + std::to_string(it->second[k]);
+      out += (out.empty() ? "" : ", ") + labels[i] + " (columns " + cols + ")";
+      ++told;
+    }
+    at.erase(it);
+  }
+  if (more > 0) out += " and " + std::to_string(more) + " more";
+  return out;
+}
 
 std::vector<std::string> SubjectsOf(const MarkerTrajectories& m, const MarkerSet& set) {
   std::vector<std::string> subjects;

@@ -38,6 +38,10 @@ std::vector<std::string> SubjectsOf(const MarkerTrajectories& m, const MarkerSet
 // One subject's markers: the labels with that prefix ("" for none), the prefix kept.
 MarkerTrajectories SelectSubject(const MarkerTrajectories& m, const std::string& subject);
 
+// Labels given to more than one column, said as "LFWT (columns 3 and 9), ..." (columns
+// from 1); empty when every label is unique. Find() takes the first of them.
+std::string RepeatedLabels(const std::vector<std::string>& labels);
+
 inline Eigen::Vector3d MissingPoint() {
   const double n = std::nan("");
   return Eigen::Vector3d(n, n, n);

@@ -509,6 +509,8 @@ C3dFile ParseC3d(std::string_view bytes, const std::string& path) {
   out.descriptions = P.Series("POINT", "DESCRIPTIONS");
   out.descriptions.resize(npoints);
 
+  if (const std::string r = RepeatedLabels(labels); !r.empty())
+    out.warnings.push_back("labels given to more than one point (the first is the one found by name): " + r);
   out.markers.Resize(static_cast<int>(frames), labels);
   C3dAnalog& A = out.analog;
   A.samples_per_frame = static_cast<int>(spf);

@@ -118,6 +118,8 @@ MarkerTrajectories ParseTrc(std::string_view text, const std::string& path, TrcR
   while (static_cast<long>(names.size()) < count) names.push_back("*" + std::to_string(names.size() + 1));
   MarkerTrajectories m;
   m.fps = rate;
+  if (const std::string r = RepeatedLabels(names); !r.empty() && info)
+    info->warnings.push_back("marker names given more than once (the first is the one found by name): " + r);
   m.Resize(static_cast<int>(nframes), names);
   long first_frame = 1;
   std::optional<double> first_time;

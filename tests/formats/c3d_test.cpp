@@ -363,6 +363,15 @@ TEST(C3d, NonFiniteAnalogScaleIsAnError) {
   ExpectByteError(b, "NaN analog scale");
 }
 
+TEST(C3d, RepeatedLabelsAreSaid) {
+  MarkerTrajectories m = Synthetic(3, 3);
+  m.labels = {"LFWT", "RFWT", "LFWT"};
+  const C3dFile f = ParseC3d(C3dToBytes(m), "twice.c3d");
+  ASSERT_EQ(f.warnings.size(), 1u);
+  EXPECT_NE(f.warnings[0].find("LFWT (columns 1 and 3)"), std::string::npos) << f.warnings[0];
+  EXPECT_EQ(f.markers.Find("LFWT"), 0);
+}
+
 TEST(C3d, AbsurdParameterDimensionsAreRefused) {
   // A character parameter claiming 255 dimensions of 255 each must not be expanded.
   std::string b = C3dToBytes(Synthetic(2, 1));
