@@ -4,6 +4,8 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <functional>
 #include <numeric>
 #include <sstream>
 
@@ -18,6 +20,10 @@ constexpr double kLayoutMinSpacingM = 0.02;
 constexpr double kLayoutMinWidthM = 0.02;
 // Two layout distances closer than this may be confused (twice the match tolerance).
 constexpr double kLayoutDistinctM = 0.016;
+// Static markers searched for the L-frame, those seen by most cameras first.
+constexpr int kMaxFloorCandidates = 24;
+// A floor marker lies within this of the floor plane (floors are not quite flat).
+constexpr double kFloorPlaneTolM = 0.01;
 
 // A layout must fix origin and axes: markers apart, not on one line, and no relabelling
 // of them keeps every distance (a square, an isosceles triangle: the fit could turn or
@@ -171,7 +177,13 @@ std::vector<Eigen::Vector3d> TriangulateStaticMarkers(const Detections& det, con
             }
           if (!dup) cands.push_back({X, static_cast<int>(cs.size())});
         }
-  std::sort(cands.begin(), cands.end(), [](const Cand& x, const Cand& y) { return x.support > y.support; });
+  // Most supported first; ties in a fixed order of position, whatever the detections' order.
+  std::sort(cands.begin(), cands.end(), [](const Cand& x, const Cand& y) {
+    if (x.support != y.support) return x.support > y.support;
+    for (int d = 0; d < 3; ++d)
+      if (std::abs(x.X[d] - y.X[d]) > 1e-9) return x.X[d] < y.X[d];
+    return false;
+  });
   std::vector<Eigen::Vector3d> out;
   for (const Cand& k : cands) out.push_back(k.X);
   return out;
@@ -188,34 +200,55 @@ FloorSummary SetFloorFromLFrame(const Detections& det, const FloorOptions& opt, 
   if (static_cast<int>(pts.size()) < k)
     throw Error("floor: found " + std::to_string(pts.size()) + " static markers seen by several cameras, the " +
                 opt.layout.name + " L-frame has " + std::to_string(k));
-  // Try every ordered choice of k of the (few) candidates; keep the one whose distances
-  // match the layout (up to a common scale when the rig's scale is unknown).
-  const int n = std::min<int>(static_cast<int>(pts.size()), 8);
-  std::vector<int> idx(n);
-  std::iota(idx.begin(), idx.end(), 0);
-  double best = 1e300;
-  std::vector<int> best_sel;
+  // Every ordered choice of k of the candidates whose distances match the layout (up to
+  // a common scale when the rig's scale is unknown), searched depth first: a partial
+  // choice is dropped as soon as one of its distances is off (with the scale of its
+  // first pair, twice as loosely, when the scale is free). The candidates are taken in a
+  // fixed order (support, then position), so the detections' order changes nothing.
+  const int n = std::min<int>(static_cast<int>(pts.size()), kMaxFloorCandidates);
+  double best = 1e300, second = 1e300;
+  std::vector<int> best_sel, second_sel;
   std::vector<int> sel(k);
+  const auto mismatch = [&](int depth, double scale) {
+    double worst = 0;
+    for (int j = 1; j <= depth; ++j)
+      for (int i = 0; i < j; ++i)
+        worst = std::max(worst, std::abs(scale * (pts[sel[i]] - pts[sel[j]]).norm() - (L[i] - L[j]).norm()));
+    return worst;
+  };
   std::function<void(int, std::vector<bool>&)> rec = [&](int depth, std::vector<bool>& taken) {
     if (depth == k) {
       double scale = 1;
       if (opt.with_scale) {
-        double a = 0, b = 0;
+        double num = 0, den = 0;
         for (int i = 0; i < k; ++i)
-          for (int j = i + 1; j < k; ++j) a += (L[i] - L[j]).norm(), b += (pts[sel[i]] - pts[sel[j]]).norm();
-        scale = a / b;
+          for (int j = i + 1; j < k; ++j) num += (L[i] - L[j]).norm(), den += (pts[sel[i]] - pts[sel[j]]).norm();
+        scale = num / den;
       }
-      double worst = 0;
-      for (int i = 0; i < k; ++i)
-        for (int j = i + 1; j < k; ++j)
-          worst = std::max(worst, std::abs(scale * (pts[sel[i]] - pts[sel[j]]).norm() - (L[i] - L[j]).norm()));
-      if (worst < best) best = worst, best_sel = sel;
+      const double worst = mismatch(k - 1, scale);
+      if (worst < best) {
+        second = best, second_sel = best_sel;
+        best = worst, best_sel = sel;
+      } else if (worst < second) {
+        second = worst, second_sel = sel;
+      }
       return;
     }
     for (int i = 0; i < n; ++i) {
       if (taken[i]) continue;
-      taken[i] = true;
       sel[depth] = i;
+      if (depth >= 1) {
+        double scale = 1, slack = opt.match_tol_m;
+        if (opt.with_scale) {
+          const double d01 = (pts[sel[0]] - pts[sel[1]]).norm();
+          if (!(d01 > 0)) continue;
+          scale = (L[0] - L[1]).norm() / d01;
+          slack = 2 * opt.match_tol_m + 0.05 * (L[0] - L[1]).norm();
+        }
+        if (!opt.with_scale || depth >= 2)
+          if (mismatch(depth, scale) > slack) continue;
+      }
+      taken[i] = true;
       rec(depth + 1, taken);
       taken[i] = false;
     }
@@ -227,7 +260,22 @@ FloorSummary SetFloorFromLFrame(const Detections& det, const FloorOptions& opt, 
                 " static markers match the " + opt.layout.name + " L-frame (" +
                 (std::isfinite(best) && best < 1e6 ? "best distance mismatch " + std::to_string(1000 * best) + " mm"
                                                   : std::string("no set of them fits")) +
-                ", tolerance " + std::to_string(1000 * opt.match_tol_m) + " mm)");
+                ", tolerance " + std::to_string(1000 * opt.match_tol_m) + " mm" +
+                (static_cast<int>(pts.size()) > n ? "; only the " + std::to_string(n) + " seen by most cameras were tried"
+                                                  : std::string()) +
+                ")");
+  // Another choice of markers that fits as well (stray markers completing a second copy
+  // of the layout) would set another world: which one is meant cannot be told.
+  if (second <= opt.match_tol_m) {
+    const auto where = [&](const std::vector<int>& v) {
+      char buf[96];
+      std::snprintf(buf, sizeof(buf), "(%.3f, %.3f, %.3f)", pts[v[0]].x(), pts[v[0]].y(), pts[v[0]].z());
+      return std::string(buf);
+    };
+    throw Error("floor: two sets of the static markers match the " + opt.layout.name +
+                " L-frame, with its first marker at " + where(best_sel) + " and at " + where(second_sel) +
+                " (rig coordinates, m): remove the other static markers from the volume");
+  }
   std::vector<Eigen::Vector3d> a, b;
   for (int i = 0; i < k; ++i) a.push_back(pts[best_sel[i]]), b.push_back(L[i]);
   s.new_from_old = AlignPoints(a, b, opt.with_scale);
@@ -268,20 +316,56 @@ FloorSummary SetFloorFromMarkers(const Detections& det, const FloorOptions& opt,
   if (pts.size() < 3)
     throw Error("floor: found " + std::to_string(pts.size()) +
                 " static markers seen by several cameras; a floor plane needs 3 or more");
-  Eigen::Vector3d m = Eigen::Vector3d::Zero();
-  for (const auto& p : pts) m += p;
-  m /= pts.size();
-  // The plane's normal is the scatter matrix's least eigenvector; its eigenvalues are the
-  // squared singular values of the centred points (ascending).
-  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
-  for (const auto& p : pts) S += (p - m) * (p - m).transpose();
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(S);
-  if (std::sqrt(std::max(0.0, eig.eigenvalues()(1))) < 1e-3 * std::sqrt(double(pts.size())))
-    throw Error("floor: the floor markers lie on a line; spread 3 or more over the floor");
-  Eigen::Vector3d z = eig.eigenvectors().col(0);
   Eigen::Vector3d cams = Eigen::Vector3d::Zero();
   for (const Camera& c : rig->cameras) cams += c.pose.CentreInWorld();
   cams /= rig->size();
+  // The floor is the plane through the most markers within kFloorPlaneTolM (every plane
+  // through three of them tried), the lowest such plane below the cameras when two hold
+  // as many: a static marker off it (on a box, a stand, a stray) is left out and said.
+  const int N = std::min<int>(static_cast<int>(pts.size()), kMaxFloorCandidates);
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (int i = 0; i < N; ++i) centroid += pts[i] / N;
+  const Eigen::Vector3d up0 = (cams - centroid).normalized();
+  std::vector<int> best_in;
+  double best_height = 1e300;
+  for (int a = 0; a < N; ++a)
+    for (int b = a + 1; b < N; ++b)
+      for (int c = b + 1; c < N; ++c) {
+        Eigen::Vector3d nrm = (pts[b] - pts[a]).cross(pts[c] - pts[a]);
+        if (nrm.norm() < 1e-6) continue;  // (nearly) on a line
+        nrm.normalize();
+        std::vector<int> in;
+        for (int i = 0; i < N; ++i)
+          if (std::abs(nrm.dot(pts[i] - pts[a])) < kFloorPlaneTolM) in.push_back(i);
+        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+        for (int i : in) mean += pts[i] / double(in.size());
+        const double height = up0.dot(mean);
+        if (in.size() > best_in.size() || (in.size() == best_in.size() && height < best_height - kFloorPlaneTolM))
+          best_in = in, best_height = height;
+      }
+  if (best_in.size() < 3) throw Error("floor: the floor markers lie on a line; spread 3 or more over the floor");
+  std::vector<Eigen::Vector3d> on;
+  for (int i : best_in) on.push_back(pts[i]);
+  for (int i = 0; i < static_cast<int>(pts.size()); ++i)
+    if (std::find(best_in.begin(), best_in.end(), i) == best_in.end()) {
+      char buf[200];
+      std::snprintf(buf, sizeof(buf),
+                    "the static marker at (%.3f, %.3f, %.3f) (rig coordinates, m) is not on the floor plane of the "
+                    "other %zu and is left out",
+                    pts[i].x(), pts[i].y(), pts[i].z(), on.size());
+      s.warnings.push_back(buf);
+    }
+  Eigen::Vector3d m = Eigen::Vector3d::Zero();
+  for (const auto& p : on) m += p;
+  m /= on.size();
+  // The plane's normal is the scatter matrix's least eigenvector; its eigenvalues are the
+  // squared singular values of the centred points (ascending).
+  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+  for (const auto& p : on) S += (p - m) * (p - m).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(S);
+  if (std::sqrt(std::max(0.0, eig.eigenvalues()(1))) < 1e-3 * std::sqrt(double(on.size())))
+    throw Error("floor: the floor markers lie on a line; spread 3 or more over the floor");
+  Eigen::Vector3d z = eig.eigenvectors().col(0);
   if (z.dot(cams - m) < 0) z = -z;  // up is where the cameras are
   Eigen::Vector3d x = Eigen::Vector3d::UnitX() - z * z.x();
   if (x.norm() < 1e-6) x = Eigen::Vector3d::UnitY() - z * z.y();
@@ -294,11 +378,9 @@ FloorSummary SetFloorFromMarkers(const Detections& det, const FloorOptions& opt,
   t.t = -t.R * floor_origin;
   s.new_from_old = t;
   double sq = 0;
-  for (const auto& p : pts) {
-    s.points.push_back(t(p));
-    sq += std::pow(t(p).z() - opt.marker_radius, 2);
-  }
-  s.fit_rms_mm = 1000 * std::sqrt(sq / pts.size());
+  for (const auto& p : pts) s.points.push_back(t(p));
+  for (const auto& p : on) sq += std::pow(t(p).z() - opt.marker_radius, 2);
+  s.fit_rms_mm = 1000 * std::sqrt(sq / on.size());
   TransformRig(t, rig);
   return s;
 }

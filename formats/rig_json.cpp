@@ -2,6 +2,7 @@
 #include "formats/rig_json.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include "formats/json_text.h"
 #include "formats/text.h"
@@ -78,12 +79,22 @@ RigFile ParseRigJson(const std::string& text, const std::string& path) {
       K.cx = Num(c, "cx", where);
       K.cy = Num(c, "cy", where);
       if (K.fx <= 0 || K.fy <= 0) throw Error(where + "fx and fy must be positive");
+      // Under a pixel of focal length no lens images anything (fy 1e-300 once reached
+      // the wand calibration as a camera pair without a relative pose).
+      if (K.fx < 1 || K.fy < 1) throw Error(where + "fx and fy must be at least 1 pixel");
       if (K.fx > 1e7 || K.fy > 1e7 || std::abs(K.cx) > 1e7 || std::abs(K.cy) > 1e7)
         throw Error(where + "fx, fy, cx and cy must be under 1e7 pixels");
       K.dist.fill(0.0);
       if (c.contains("dist")) {
         size_t n = 0;
         Vec(c, "dist", 0, static_cast<size_t>(K.NumDist()), K.dist.data(), &n, where);
+        // Finite but beyond any lens (OpenCV's rational models stay within hundreds).
+        for (size_t i = 0; i < n; ++i)
+          if (!(std::abs(K.dist[i]) <= 1e4)) {
+            char buf[64];
+            std::snprintf(buf, sizeof(buf), "%g", K.dist[i]);
+            throw Error(where + "dist[" + std::to_string(i) + "] = " + buf + " is beyond any lens (|coefficient| over 10000)");
+          }
       }
       cam.has_pose = c.contains("rvec") || c.contains("tvec");
       if (cam.has_pose) {

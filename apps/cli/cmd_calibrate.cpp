@@ -393,7 +393,8 @@ Runner SetupRig(CLI::App* app) {
     r.Add("calibrate", "bundle adjustment seconds", s.bundle_seconds, "s");
     for (const auto& q : s.cameras) {
       r.Add("camera " + q.name, "rms", q.rms_px, "px");
-      r.Add("camera " + q.name, "ray residual", q.ray_residual_mm, "mm");
+      // One LED: the rig's lengths are in arbitrary units until the floor step scales it.
+      r.Add("camera " + q.name, "ray residual", q.ray_residual_mm, a->opt.wand.NumMarkers() == 1 ? "units" : "mm");
       r.Add("camera " + q.name, "points", q.points, "");
       cams.push_back({{"name", q.name}, {"rms_px", q.rms_px}, {"ray_residual_mm", q.ray_residual_mm},
                       {"points", q.points}, {"views", q.views}, {"outliers", q.outliers},
@@ -468,6 +469,8 @@ Runner SetupFloor(CLI::App* app) {
       RequireOutputOutsideSession(*o, a->session, o == &a->out);
     }
     RequireNotAnInput(a->report, {a->rig, a->out});
+    if (a->floor_markers && a->opt.with_scale)
+      throw UsageError("--scale takes the scale from an L-frame's known distances; floor markers carry none");
     a->opt.layout = calib::LFrameLayout::Parse(a->lframe);
     Validate(a->opt, "calibrate floor");
     const SessionInfo info = ReadSessionInfo(a->session);
@@ -488,6 +491,16 @@ Runner SetupFloor(CLI::App* app) {
     calib::TransformRig(s.new_from_old, &all);
     for (const Camera& c : rig.cameras) all.cameras[all.Find(c.name)] = c;
     nlohmann::json extra = rf.extra;
+    // A rig of arbitrary scale (one LED) given its scale by the L-frame: said in its
+    // calibration block, whose lengths are rescaled; a later floor step keeps it.
+    if (a->opt.with_scale && extra.contains("calibration") && extra["calibration"].is_object()) {
+      nlohmann::json& cal = extra["calibration"];
+      cal["scale"] = "L-frame";
+      if (cal.contains("cameras") && cal["cameras"].is_array())
+        for (nlohmann::json& c : cal["cameras"])
+          if (c.is_object() && c.contains("ray_residual_mm") && c["ray_residual_mm"].is_number())
+            c["ray_residual_mm"] = c["ray_residual_mm"].get<double>() * s.scale;
+    }
     extra["floor"] = {{"method", s.method}, {"layout", a->floor_markers ? "floor-markers" : a->opt.layout.name},
                       {"fit_rms_mm", s.fit_rms_mm}, {"scale", s.scale}, {"time", NowIso()},
                       {"warnings", s.warnings}};
@@ -498,7 +511,9 @@ Runner SetupFloor(CLI::App* app) {
     r.Add("floor", "markers found", static_cast<double>(s.points.size()), "");
     r.Add("floor", "cameras", s.cameras, "");
     if (a->opt.with_scale) r.Add("floor", "scale", s.scale, "");
-    // The floor fixes the world frame itself: compare without any alignment.
+    // The floor fixes the world frame itself: compare without any alignment. Floor
+    // markers fix only the floor (height and up; the origin on it and the turn about Z
+    // are free), so only those are compared.
     const std::string truth = (fs::path(a->session) / "truth" / "rig.json").string();
     if (fs::is_regular_file(truth)) {
       const Rig t = ReadRigJson(truth).rig;
@@ -506,11 +521,18 @@ Runner SetupFloor(CLI::App* app) {
       for (const Camera& c : rig.cameras) {
         const int i = t.Find(c.name);
         if (i < 0) continue;
-        centre = std::max(centre, (c.pose.CentreInWorld() - t.cameras[i].pose.CentreInWorld()).norm());
-        angle = std::max(angle, RotationAngle(c.pose.R(), t.cameras[i].pose.R()));
+        const Camera& tc = t.cameras[i];
+        if (a->floor_markers) {
+          centre = std::max(centre, std::abs(c.pose.CentreInWorld().z() - tc.pose.CentreInWorld().z()));
+          const Eigen::Vector3d up = c.pose.R().col(2), true_up = tc.pose.R().col(2);  // world Z in the camera
+          angle = std::max(angle, std::acos(std::clamp(up.dot(true_up), -1.0, 1.0)));
+        } else {
+          centre = std::max(centre, (c.pose.CentreInWorld() - tc.pose.CentreInWorld()).norm());
+          angle = std::max(angle, RotationAngle(c.pose.R(), tc.pose.R()));
+        }
       }
-      r.Add("truth", "camera centre error max", 1000 * centre, "mm");
-      r.Add("truth", "orientation error max", Rad2Deg(angle), "deg");
+      r.Add("truth", a->floor_markers ? "camera height error max" : "camera centre error max", 1000 * centre, "mm");
+      r.Add("truth", a->floor_markers ? "up direction error max" : "orientation error max", Rad2Deg(angle), "deg");
     }
     EmitReport(r, a->report);
     return 0;

@@ -89,6 +89,26 @@ TEST(CalibrateCli, StaticReflectionsAreMaskedAndCounted) {
   EXPECT_FALSE(std::filesystem::exists(tmp / "no.json"));
 }
 
+// Floor markers set the floor only: --scale (which needs an L-frame's distances) is a
+// usage error, and the truth is compared on what they set (heights and up).
+TEST(CalibrateCli, FloorMarkersSetTheFloorOnly) {
+  if (!std::filesystem::exists(MOCAP_CLI)) GTEST_SKIP() << "mocap binary not built";
+  mocap::testing::TempDir tmp("calib-cli-floor");
+  ASSERT_EQ(RunCli("synth lframe --out " + (tmp / "f") + " --rig ring:4 --floor-markers --frames 30"), 0);
+  Output o = RunCliOutput("calibrate floor " + (tmp / "f") + " --rig " + (tmp / "f/rig.json") +
+                          " --floor-markers --scale --out " + (tmp / "s.json"));
+  EXPECT_EQ(o.status, 2) << o.text;
+  EXPECT_NE(o.text.find("floor markers carry none"), std::string::npos) << o.text;
+  EXPECT_FALSE(std::filesystem::exists(tmp / "s.json"));
+  o = RunCliOutput("calibrate floor " + (tmp / "f") + " --rig " + (tmp / "f/rig.json") + " --floor-markers --out " +
+                   (tmp / "floor.json") + " --report " + (tmp / "r.json"));
+  ASSERT_EQ(o.status, 0) << o.text;
+  const auto r = nlohmann::json::parse(ReadFile(tmp / "r.json"));
+  const std::string text = r.dump();
+  EXPECT_NE(text.find("camera height error max"), std::string::npos) << text;
+  EXPECT_EQ(text.find("camera centre error max"), std::string::npos) << text;
+}
+
 TEST(CalibrateCli, TwoCamerasAndReorderedSessionsCompareWithTheTruth) {
   if (!std::filesystem::exists(MOCAP_CLI)) GTEST_SKIP() << "mocap binary not built";
   mocap::testing::TempDir tmp("calib-cli-two");

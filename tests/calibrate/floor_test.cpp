@@ -2,6 +2,8 @@
 // L-frame or floor markers seen by its cameras.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "calibrate/floor.h"
 #include "core/error.h"
 #include "core/rotation.h"
@@ -83,6 +85,57 @@ TEST(Floor, PlaneFromFloorMarkers) {
   // Only the floor is fixed: heights and tilt match, the rotation about Z is free.
   for (int c = 0; c < truth.size(); ++c) {
     EXPECT_NEAR(rig.cameras[c].pose.CentreInWorld().z(), truth.cameras[c].pose.CentreInWorld().z(), kFloorCentreTolM);
+  }
+}
+
+// A static marker off the floor (on a box 5 cm up, on a stand at 0.9 m) beside four on
+// it: left out and said, the floor from the four (it had tilted the world: camera heights
+// 15 mm off for the box, 280 mm for the stand).
+TEST(Floor, AMarkerOffTheFloorIsLeftOut) {
+  const Rig truth = synth::MakeStudioRig();
+  FloorOptions opt;
+  for (const double height : {0.05, 0.9}) {
+    std::vector<Eigen::Vector3d> pts = {{-0.5, -0.4, opt.marker_radius}, {0.6, -0.3, opt.marker_radius},
+                                        {0.2, 0.7, opt.marker_radius}, {-0.4, 0.5, opt.marker_radius},
+                                        {0.1, 0.1, height}};
+    const Detections det = synth::SynthesizeStaticMarkers(truth, pts, Frames());
+    Rig rig = Displaced(truth);
+    const FloorSummary s = SetFloorFromMarkers(det, opt, &rig);
+    EXPECT_LT(s.fit_rms_mm, kFitTolMm);
+    ASSERT_EQ(s.warnings.size(), 1u) << height;
+    EXPECT_NE(s.warnings[0].find("not on the floor plane of the other 4"), std::string::npos) << s.warnings[0];
+    for (int c = 0; c < truth.size(); ++c)
+      EXPECT_NEAR(rig.cameras[c].pose.CentreInWorld().z(), truth.cameras[c].pose.CentreInWorld().z(), kFloorCentreTolM);
+  }
+}
+
+// Seven static strays beside a cs200 (ten candidates: the search had stopped at eight,
+// so the frame was found or not by the detections' order), and a stray completing the
+// frame to a rectangle (a second, turned copy of the layout: the world could be either).
+TEST(Floor, StraysBesideTheLFrame) {
+  const Rig truth = synth::MakeStudioRig();
+  FloorOptions opt;
+  opt.layout = LFrameLayout::Parse("cs200");
+  std::vector<Eigen::Vector3d> pts = opt.layout.markers;
+  for (int k = 0; k < 7; ++k) pts.push_back(Eigen::Vector3d(-1.5 + 0.45 * k, 1.2 - 0.3 * k, 0.01 + 0.1 * k));
+  for (const bool reversed : {false, true}) {
+    Detections det = synth::SynthesizeStaticMarkers(truth, pts, Frames());
+    if (reversed)
+      for (auto& frame : det.frames)
+        for (auto& cam : frame) std::reverse(cam.begin(), cam.end());
+    Rig rig = Displaced(truth);
+    EXPECT_GE(SetFloorFromLFrame(det, opt, &rig).points.size(), pts.size());  // more than 8 candidates
+    ExpectMatchesTruth(rig, truth);
+  }
+  std::vector<Eigen::Vector3d> rect = opt.layout.markers;
+  rect.push_back(Eigen::Vector3d(0.15, 0.20, 0.01));
+  const Detections det = synth::SynthesizeStaticMarkers(truth, rect, Frames());
+  Rig rig = Displaced(truth);
+  try {
+    SetFloorFromLFrame(det, opt, &rig);
+    ADD_FAILURE() << "a rectangle of markers was taken for one L-frame";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("two sets of the static markers match"), std::string::npos) << e.what();
   }
 }
 

@@ -313,6 +313,13 @@ TEST(Json, ADuplicateKeyAndAnOverflowingNumberAreErrorsWithTheirPlace) {
   WriteFileAtomic(tmp / "far.json", R"({"format":"mocap-rig/1","cameras":[{)" + cam +
                                         R"(,"fx":500,"rvec":[1e300,0,0],"tvec":[0,0,0]}]})");
   EXPECT_NE(ErrorOf([&] { ReadRigJson(tmp / "far.json"); }).find("'rvec'"), std::string::npos);
+  // Finite intrinsics beyond any lens: a focal length under a pixel, a huge coefficient.
+  WriteFileAtomic(tmp / "tiny.json", R"({"format":"mocap-rig/1","cameras":[{)" + cam + R"(,"fx":1e-300}]})");
+  EXPECT_NE(ErrorOf([&] { ReadRigJson(tmp / "tiny.json"); }).find("at least 1 pixel"), std::string::npos);
+  std::string huge = R"({"format":"mocap-rig/1","cameras":[{)" + cam + R"(,"fx":500}]})";
+  huge.replace(huge.find("[0,0,0,0,0]"), 11, "[1e300,0,0,0,0]");
+  WriteFileAtomic(tmp / "huge.json", huge);
+  EXPECT_NE(ErrorOf([&] { ReadRigJson(tmp / "huge.json"); }).find("dist[0] = 1e+300 is beyond any lens"), std::string::npos);
   // The same key in two objects is fine, and a byte order mark is skipped.
   WriteFileAtomic(tmp / "ok.json", "\xEF\xBB\xBF" + std::string(R"({"format":"mocap-rig/1","cameras":[{)") + cam +
                                        R"(,"fx":500},{)" + cam + R"(,"fx":510}]})");
