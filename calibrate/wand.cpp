@@ -277,6 +277,12 @@ class Initialiser {
     (void)scale;
   }
 
+  // Every camera registered at the rig's pose, every frame triangulated from them.
+  void FromPoses() {
+    for (int c = 0; c < rig_.size(); ++c) Register(c, rig_.cameras[c].pose);
+    TriangulateAll(-1);
+  }
+
   // Re-poses cameras of a given rig whose observations disagree with the others
   // (a bumped camera); returns their indices. Each pair of cameras is judged by its own
   // two-view fit of the wand (how far the wand triangulated from the two alone
@@ -287,12 +293,6 @@ class Initialiser {
   // others triangulated named cameras that had not moved). The worst is re-posed from
   // the others' points, and the rest judged again. A camera with fewer than two
   // partners cannot be told from its partner and is left to the bundle adjustment.
-  // Every camera registered at the rig's pose, every frame triangulated from them.
-  void FromPoses() {
-    for (int c = 0; c < rig_.size(); ++c) Register(c, rig_.cameras[c].pose);
-    TriangulateAll(-1);
-  }
-
   std::vector<int> StartFromRig() {
     const int C = rig_.size();
     for (int c = 0; c < C; ++c) Register(c, rig_.cameras[c].pose);
