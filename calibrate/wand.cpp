@@ -177,6 +177,14 @@ Vec2 CentreXn(const WandObservation& o) {
   return o.xn[o.n / 2];
 }
 
+// Per-axis centroid sigma from an adjustment's residuals: E|e|^2 = 2 sigma^2 (1 - p/r).
+double ResidualSigmaPx(const BundleSummary& bs) {
+  const double r = std::max(1, bs.residuals);
+  return bs.rms_px / std::sqrt(2.0 * std::max(1e-3, 1.0 - double(bs.parameters) / r));
+}
+// How far from its projection a detection is still taken for a marker: 5 sigmas.
+double MarkerGatePx(const BundleSummary& bs) { return 5 * std::max(ResidualSigmaPx(bs), 0.01); }
+
 // The detection of `cs` taken for wand marker i, whose projection is proj[i]: the nearest
 // within `gate` px, and nearer to it than to any other marker's projection (so that no
 // detection is taken for two markers); -1 when there is none.
@@ -912,9 +920,7 @@ WandSummary CalibrateRigFromWand(const Detections& input, const WandOptions& opt
   std::vector<int> recovered(C, 0);
   size_t taken_back = 0;
   {
-    const double r = std::max(1, bs.residuals);
-    const double sigma = bs.rms_px / std::sqrt(2.0 * std::max(1e-3, 1.0 - double(bs.parameters) / r));
-    const double gate = 5 * std::max(sigma, 0.01);
+    const double gate = MarkerGatePx(bs);
     std::vector<Vec2> proj(static_cast<size_t>(n));
     std::vector<char> proj_ok(static_cast<size_t>(n));
     const size_t before = p.obs.size();
@@ -1079,16 +1085,14 @@ WandSummary CalibrateRigFromWand(const Detections& input, const WandOptions& opt
     std::vector<std::vector<const WandObservation*>> by_frame(det.num_frames());
     for (const WandObservation& o : p.obs)
       if (o.inlier && p.frame_used[o.frame]) by_frame[o.frame].push_back(&o);
-    // Per-axis sigma from the residuals: E|e|^2 = 2 sigma^2 (1 - p/r).
-    const double r = std::max(1, bs.residuals);
-    const double sigma = bs.rms_px / std::sqrt(2.0 * std::max(1e-3, 1.0 - double(bs.parameters) / r));
+    const double sigma = ResidualSigmaPx(bs);
     // Each end marker is triangulated from every camera with a detection at its image,
     // not only from the cameras whose view of the whole wand was identified and kept: a
     // view with another marker hidden or displaced still sees this one. The adjusted
     // wand only says which detection is which marker (the nearest within 5 sigmas, and
     // nearer to this marker's image than to any other's); the position is the
     // detections' own.
-    const double gate = 5 * std::max(sigma, 0.01);
+    const double gate = MarkerGatePx(bs);
     std::vector<Vec2> proj(static_cast<size_t>(n));
     std::vector<char> proj_ok(static_cast<size_t>(n));
     for (int f = 0; f < det.num_frames(); ++f) {
